@@ -1,0 +1,1 @@
+"""Command-line tools: mvo-run, mvo-export, mvo-eval, mvo-train (typer)."""

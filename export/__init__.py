@@ -1,0 +1,1 @@
+"""ONNX export of the flow, DINO and decoder graphs, with a manifest."""

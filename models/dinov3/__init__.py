@@ -1,0 +1,1 @@
+"""DINOv3 ViT-S/16 and ViT-S+/16 backbones (facebookresearch/dinov3), frozen feature extractors."""

@@ -1,0 +1,1 @@
+"""The MVOFormer network: flow-intrinsics encoder, iterative pose decoder, motion-semantic block."""

@@ -1,0 +1,1 @@
+"""Sea-RAFT optical flow (princeton-vl/SEA-RAFT), variants S, M and L."""

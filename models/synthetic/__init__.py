@@ -1,0 +1,1 @@
+"""Synthetic scenes with exact flow and poses (numpy + OpenCV only, no torch)."""

@@ -1,0 +1,1 @@
+"""Training: datasets in the official layout, augmentation, the two-stage recipe."""

@@ -1,0 +1,1 @@
+"""The deployment runtime: numpy, onnxruntime and OpenCV only (never torch)."""

@@ -1,0 +1,1 @@
+"""Readers for public dataset layouts: KITTI, TUM RGB-D, TartanAir, EuRoC."""

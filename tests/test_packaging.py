@@ -1,0 +1,51 @@
+"""The package layout: every source folder is installed, and the runtime never needs torch."""
+
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+TOP = {"models": "mvoformer.models", "export": "mvoformer.export", "runtime": "mvoformer.runtime",
+       "cli": "mvoformer.cli"}
+
+
+def test_every_source_folder_is_a_listed_package():
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    listed = set(config["packages"])
+    found = set()
+    for folder, name in TOP.items():
+        assert config["package-dir"][name] == folder
+        for init in (ROOT / folder).rglob("__init__.py"):
+            rel = init.parent.relative_to(ROOT / folder).parts
+            found.add(".".join((name, *rel)))
+    assert found == listed
+
+
+def test_base_dependencies_exclude_torch():
+    deps = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]
+    names = {d.split(">")[0].split("=")[0].split("<")[0].strip() for d in deps}
+    assert names == {"numpy", "onnxruntime", "opencv-python-headless", "typer"}
+
+
+def test_runtime_imports_without_torch():
+    """Import every runtime module and the mvo-run / mvo-eval CLIs with torch made unimportable."""
+    code = """
+import importlib, pkgutil, sys
+class Block:
+    def find_spec(self, name, path=None, target=None):
+        if name.split('.')[0] in ('torch', 'onnx', 'onnxscript', 'scipy'):
+            raise ImportError('blocked: ' + name)
+sys.meta_path.insert(0, Block())
+import mvoformer.runtime as rt
+mods = [m.name for m in pkgutil.walk_packages(rt.__path__, 'mvoformer.runtime.')]
+for name in mods + ['mvoformer.cli.run', 'mvoformer.cli.eval']:
+    try:
+        importlib.import_module(name)
+    except ModuleNotFoundError as e:
+        if e.name not in ('mvoformer.cli.run', 'mvoformer.cli.eval'):
+            raise
+print(len(mods))
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr

@@ -1,0 +1,179 @@
+"""Frame sources: a video file, an image folder or a glob, with real timestamps.
+
+Timestamps: a video's come from the container (presentation time of each decoded frame). An image
+folder's come from the file names when those are timestamps (EuRoC's nanoseconds, TUM's seconds); names
+that merely count frames (KITTI's 000000.png, ...) are indices, and their timestamp is index / fps.
+
+Corrupt frames: an image file that does not decode, or a video frame that fails mid-stream, is skipped
+with a warning and counted in ``skipped``; the stream goes on. A video that yields no frame at all is
+an error.
+"""
+
+from __future__ import annotations
+
+import glob as globlib
+import logging
+import os
+import re
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")  # keep libav's own messages off the terminal
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+
+from mvoformer.runtime.preprocess import InputError  # noqa: E402
+
+log = logging.getLogger("mvoformer")
+
+IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".pgm", ".ppm")
+VIDEO_EXTENSIONS = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg", ".wmv", ".flv")
+# After this many consecutive failed reads a video is taken to have ended (a truncated file).
+MAX_CONSECUTIVE_VIDEO_FAILURES = 25
+
+
+@dataclass(frozen=True)
+class Frame:
+    index: int  # position in the source, before stride
+    timestamp: float  # seconds
+    image: np.ndarray  # as decoded: (H, W) grey or (H, W, 3) BGR, uint8/uint16
+    name: str
+
+
+def _natural_key(path: str):
+    return [int(t) if t.isdigit() else t.lower() for t in re.split(r"(\d+)", os.path.basename(path))]
+
+
+def name_timestamps(paths: list[str], fps: float | None) -> list[float]:
+    """Timestamps of image files from their names, or index / fps where the names are not timestamps."""
+    stems = [Path(p).stem for p in paths]
+    values: list[float] | None = []
+    for s in stems:
+        try:
+            values.append(float(s))
+        except ValueError:
+            values = None
+            break
+    if values:
+        ints = [v.is_integer() for v in values]
+        counting = all(ints) and all(b - a == 1 for a, b in zip(values, values[1:]))
+        if not counting:
+            if all(ints) and min(values) > 1e14:  # nanoseconds since the epoch (EuRoC, ROS bags)
+                return [v * 1e-9 for v in values]
+            if all(b > a for a, b in zip(values, values[1:])):
+                return values  # seconds (TUM RGB-D)
+    rate = fps or 30.0
+    if fps is None:
+        log.info("image names are not timestamps: using index / %g fps (set --fps)", rate)
+    return [i / rate for i in range(len(paths))]
+
+
+def list_images(source: str) -> list[str]:
+    """Image files of a folder or a glob pattern, in natural order."""
+    if os.path.isdir(source):
+        paths = [os.path.join(source, f) for f in os.listdir(source) if f.lower().endswith(IMAGE_EXTENSIONS)]
+        if not paths:
+            raise InputError(f"no images ({', '.join(IMAGE_EXTENSIONS[:3])}, ...) in folder {source}")
+    else:
+        paths = [p for p in globlib.glob(source) if p.lower().endswith(IMAGE_EXTENSIONS)]
+        if not paths:
+            raise InputError(f"no image files match {source}")
+    return sorted(paths, key=_natural_key)
+
+
+class FrameSource:
+    """Iterates the frames of a video, folder or glob after ``start``, every ``stride``-th, at most
+    ``max_frames``. ``skipped`` counts corrupt frames passed over."""
+
+    def __init__(self, source: str, fps: float | None = None, start: int = 0, stride: int = 1,
+                 max_frames: int | None = None, timestamps: list[float] | None = None):
+        if stride < 1:
+            raise InputError(f"--stride must be at least 1, got {stride}")
+        if start < 0:
+            raise InputError(f"--start must be 0 or more, got {start}")
+        if max_frames is not None and max_frames < 1:
+            raise InputError(f"--max-frames must be at least 1, got {max_frames}")
+        self.source, self.fps, self.start, self.stride, self.max_frames = source, fps, start, stride, max_frames
+        self.skipped = 0
+        has_magic = globlib.has_magic(source)
+        if not has_magic and not os.path.exists(source):
+            raise InputError(f"input not found: {source}")
+        self.is_video = not has_magic and os.path.isfile(source)
+        if self.is_video:
+            if source.lower().endswith(IMAGE_EXTENSIONS):
+                raise InputError(f"{source} is a single image: give a video, an image folder or a glob")
+            cap = cv2.VideoCapture(source)
+            if not cap.isOpened():
+                raise InputError(f"cannot open video {source}: not a video file or unsupported codec")
+            self.frame_count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
+            self.video_fps = cap.get(cv2.CAP_PROP_FPS) or None
+            cap.release()
+            self.paths: list[str] = []
+            self.times: list[float] = []
+        else:
+            self.paths = list_images(source)
+            self.times = timestamps if timestamps is not None else name_timestamps(self.paths, fps)
+            if len(self.times) != len(self.paths):
+                raise InputError(f"{len(self.times)} timestamps for {len(self.paths)} images in {source}")
+            self.frame_count = len(self.paths)
+
+    def _wanted(self, i: int) -> bool:
+        return i >= self.start and (i - self.start) % self.stride == 0
+
+    def __len__(self) -> int:
+        """The number of frames the iteration will try to yield (before skips)."""
+        n = max(0, -(-(self.frame_count - self.start) // self.stride))
+        return min(n, self.max_frames) if self.max_frames else n
+
+    def __iter__(self) -> Iterator[Frame]:
+        frames = self._video() if self.is_video else self._images()
+        yielded = 0
+        for frame in frames:
+            yield frame
+            yielded += 1
+            if self.max_frames and yielded >= self.max_frames:
+                return
+
+    def _images(self) -> Iterator[Frame]:
+        for i, path in enumerate(self.paths):
+            if not self._wanted(i):
+                continue
+            image = cv2.imread(path, cv2.IMREAD_UNCHANGED)
+            if image is None or image.size == 0:
+                self.skipped += 1
+                log.warning("skipping %s: the file does not decode as an image", path)
+                continue
+            yield Frame(i, self.times[i], image, os.path.basename(path))
+
+    def _video(self) -> Iterator[Frame]:
+        cap = cv2.VideoCapture(self.source)
+        rate = self.fps or self.video_fps or 30.0
+        decoded = 0
+        i = 0
+        failures = 0
+        try:
+            while True:
+                ok, image = cap.read()
+                if not ok:
+                    # A failed read is the end, unless frames the container announced remain: then the
+                    # frame is corrupt, and decoding goes on from the next one.
+                    if self.frame_count and i < self.frame_count and failures < MAX_CONSECUTIVE_VIDEO_FAILURES:
+                        failures += 1
+                        if self._wanted(i):
+                            self.skipped += 1
+                            log.warning("skipping frame %d of %s: it does not decode", i, self.source)
+                        i += 1
+                        continue
+                    break
+                failures = 0
+                decoded += 1
+                if self._wanted(i):
+                    msec = cap.get(cv2.CAP_PROP_POS_MSEC)
+                    t = msec / 1000.0 if self.fps is None and msec >= 0 else i / rate
+                    yield Frame(i, t, image, f"frame {i}")
+                i += 1
+        finally:
+            cap.release()
+        if decoded == 0:
+            raise InputError(f"video {self.source} has no decodable frames")

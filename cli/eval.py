@@ -1,0 +1,88 @@
+"""mvo-eval EST GT: ATE / RPE / KITTI metrics of a trajectory against ground truth, as evo computes them.
+
+Examples:
+  mvo-eval est.txt groundtruth.txt                       # formats detected, Sim(3) alignment
+  mvo-eval est.txt 00.txt --align se3 --delta 100 --delta-unit m --plot traj.png --json res.json
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from mvoformer.cli._errors import one_line_errors
+from mvoformer.runtime.evaluation.alignment import Alignment
+from mvoformer.runtime.evaluation.evaluate import DeltaUnit
+from mvoformer.runtime.trajectory import TrajectoryFormat
+
+app = typer.Typer(add_completion=False, pretty_exceptions_show_locals=False,
+                  help="Evaluate an estimated trajectory against ground truth (ATE, RPE, KITTI t_rel/r_rel).")
+
+
+@app.command()
+@one_line_errors
+def evaluate_files(
+    est: Path = typer.Argument(..., help="Estimated trajectory (TUM, KITTI or TartanAir file)."),
+    gt: Path = typer.Argument(..., help="Ground truth: a TUM, KITTI, TartanAir or EuRoC csv file, or a dataset "
+                              "folder (KITTI, TUM RGB-D, TartanAir, EuRoC: its camera ground truth)."),
+    format_est: Optional[TrajectoryFormat] = typer.Option(
+        None, "--format-est", help="Format of EST (detected from the content if not given)."),
+    format_gt: Optional[TrajectoryFormat] = typer.Option(
+        None, "--format-gt", help="Format of GT (detected from the content if not given)."),
+    align: Alignment = typer.Option(Alignment.SIM3, "--align", help="Umeyama alignment of EST onto GT."),
+    tartanvo_scale: bool = typer.Option(
+        False, "--tartanvo-scale", help="Rescale each estimated motion to the GT motion norm first (TartanVO)."),
+    t_max_diff: float = typer.Option(0.01, "--t-max-diff", help="Max timestamp difference for association (s)."),
+    delta: float = typer.Option(1.0, "--delta", help="RPE pair distance."),
+    delta_unit: DeltaUnit = typer.Option(DeltaUnit.FRAMES, "--delta-unit", help="Unit of --delta."),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="Write a top-down PNG of the aligned trajectories."),
+    json_out: Optional[Path] = typer.Option(None, "--json", help="Write the results (and per-frame errors) as JSON."),
+) -> None:
+    """Print a table of ATE, rotation error, RPE and (for paths over 100 m) KITTI t_rel / r_rel."""
+    from mvoformer.runtime.evaluation.evaluate import EvaluationConfig, compare
+    from mvoformer.runtime.evaluation.report import format_table
+    from mvoformer.runtime.trajectory import read_trajectory
+
+    est_traj = read_trajectory(est, format_est)
+    gt_traj = _read_ground_truth(gt, format_gt)
+    config = EvaluationConfig(align=align, t_max_diff=t_max_diff, delta=delta, delta_unit=delta_unit,
+                              tartanvo_scale=tartanvo_scale)
+    comparison = compare(est_traj, gt_traj, config)
+    summary = comparison.summary()
+    typer.echo(format_table(summary, str(est), str(gt)))
+    if json_out is not None:
+        record = comparison.summary(per_frame=True)
+        record["est_file"], record["gt_file"] = str(est), str(gt)
+        json_out.write_text(json.dumps(record, indent=2) + "\n")
+        typer.echo(f"results:       {json_out}")
+    if plot is not None:
+        from mvoformer.runtime.evaluation.plot import plot_trajectories
+
+        title = f"ATE rmse {summary['ate']['rmse']:.4f} m ({align.value}, {summary['matched']} poses)"
+        plot_trajectories(plot, comparison.gt.positions, [(est.name, comparison.est_aligned.positions)], title=title)
+        typer.echo(f"plot:          {plot}")
+
+
+def _read_ground_truth(path: Path, fmt: Optional[TrajectoryFormat]):
+    """A trajectory file, or a dataset folder's ground truth (EuRoC's moved to cam0 by T_BS, KITTI stamped)."""
+    from mvoformer.runtime.trajectory import read_trajectory
+
+    if not path.is_dir():
+        return read_trajectory(path, fmt)
+    from mvoformer.runtime.datasets import DatasetError, read_dataset
+
+    sequence = read_dataset(path)
+    if sequence.ground_truth is None:
+        raise DatasetError(f"{path}: this {sequence.kind.value} folder has no ground truth")
+    return sequence.ground_truth
+
+
+def main() -> None:
+    app()
+
+
+if __name__ == "__main__":
+    main()

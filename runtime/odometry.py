@@ -13,23 +13,16 @@ from __future__ import annotations
 import time
 from collections import defaultdict
 from dataclasses import dataclass, field
-from enum import Enum
 from pathlib import Path
 
 import numpy as np
 
 from mvoformer.runtime.contract import Configuration, FlowSource, Graph
 from mvoformer.runtime.dis_flow import DISFlow, DISParams, grey_u8
-from mvoformer.runtime.geometry import motions_to_matrices, ned_to_camera
 from mvoformer.runtime.model_dir import ModelError, ModelSpec, load_model_dir
+from mvoformer.runtime.pose_chain import PoseChain, ScaleMode
 from mvoformer.runtime.preprocess import Intrinsics, Preprocessor, ResizePolicy
 from mvoformer.runtime.providers import Device, create_session
-
-
-class ScaleMode(str, Enum):
-    NETWORK = "network"  # translation as predicted (the official no-ground-truth path)
-    UNIT = "unit"  # every step has length 1
-    GT = "gt"  # every step rescaled to a given length (the ground-truth motion norm)
 
 
 @dataclass(frozen=True)
@@ -66,7 +59,7 @@ class Odometry:
         self.spec: ModelSpec = load_model_dir(model_dir)
         self.intrinsics = Intrinsics(*map(float, intrinsics))
         self.distortion = tuple(distortion) if distortion else None
-        self.scale = ScaleMode(scale)
+        self.chain = PoseChain(scale)
         self.resize = ResizePolicy(resize)
         self.bgr = bgr
         self.times = StageTimes()
@@ -74,7 +67,6 @@ class Odometry:
         self._check_sessions()
         self.dis = DISFlow(DISParams.from_manifest(self.spec.dis_params)) \
             if self.spec.flow_source is FlowSource.DIS else None
-        self.preprocess: Preprocessor | None = None
         self.reset()
 
     @property
@@ -93,9 +85,10 @@ class Odometry:
                                      f"manifest's {listed}")
 
     def reset(self) -> None:
-        """Start a new sequence: the next frame gets the identity pose."""
+        """Start a new sequence: the next frame gets the identity pose (and may have another size)."""
         self._prev: dict[str, np.ndarray] | None = None
-        self._pose = np.eye(4)  # NED
+        self.preprocess: Preprocessor | None = None
+        self.chain.reset()
         self.frames = 0
 
     def _run(self, graph: Graph, feeds: dict[str, np.ndarray]) -> list[np.ndarray]:
@@ -147,22 +140,6 @@ class Odometry:
         ts = float(self.frames if timestamp is None else timestamp)
         self.frames += 1
         if prev is None:
-            return Pose(ts, self._camera_pose(), None)
+            return Pose(ts, self.chain.pose, None)
         motion, _ = self.motion(prev, cur)
-        step = self._scaled(motion, step_length)
-        self._pose = self._pose @ motions_to_matrices(step[None])[0]
-        return Pose(ts, self._camera_pose(), motion)
-
-    def _scaled(self, motion: np.ndarray, step_length: float | None) -> np.ndarray:
-        step = motion.copy()
-        if self.scale is ScaleMode.NETWORK:
-            return step
-        if self.scale is ScaleMode.GT and step_length is None:
-            raise ValueError("scale mode 'gt' needs the step length of every pair")
-        length = 1.0 if self.scale is ScaleMode.UNIT else float(step_length)
-        norm = np.linalg.norm(step[:3])
-        step[:3] = step[:3] / norm * length if norm > 0 else 0.0
-        return step
-
-    def _camera_pose(self) -> np.ndarray:
-        return ned_to_camera(self._pose[None])[0]
+        return Pose(ts, self.chain.step(motion, step_length), motion)

@@ -1,0 +1,190 @@
+"""Loading released Sea-RAFT weights: the ``.pth`` of the SEA-RAFT release and HF ``model.safetensors``.
+
+``remap_sea_raft`` is pure (state dict in, state dict out) and strict: it folds the ``bn3`` /
+``downsample.1`` BatchNorm alias, strips a DDP ``module.`` prefix and names every missing, unexpected
+or mis-shaped key. ``load_sea_raft`` reads a file, detects S vs M from the trunk depths, builds the
+model and loads it strictly. Nothing is downloaded.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+
+import torch
+from torch import Tensor
+
+from mvoformer.models.sampling import Sampler
+
+from .config import TRUNK_BLOCKS, SeaRAFTConfig, Variant, parse_variant
+from .layout import alias_pairs, model_layout, official_layout
+from .raft import SeaRAFT
+from mvoformer.models.safetensors_io import SafetensorsError, read_safetensors
+
+PREFIX = "module."  # DistributedDataParallel's
+MARKERS = ("fnet.conv1.weight", "cnet.conv1.weight", "update_block.encoder.convc1.weight")
+WRAPPERS = ("model_state", "state_dict")  # training-checkpoint dicts holding a state dict
+SHOWN = 6  # keys named in one error line
+
+
+class CheckpointError(ValueError):
+    """A file or state dict that is not (or not the asked) Sea-RAFT checkpoint; one-line message."""
+
+
+def _names(keys: list[str]) -> str:
+    shown = ", ".join(keys[:SHOWN])
+    return shown + (f" (+{len(keys) - SHOWN} more)" if len(keys) > SHOWN else "")
+
+
+def strip_prefix(state_dict: Mapping[str, object]) -> dict[str, object]:
+    """Drop a ``module.`` prefix carried by every key (a DDP-wrapped save); otherwise unchanged."""
+    if state_dict and all(k.startswith(PREFIX) for k in state_dict):
+        return {k[len(PREFIX) :]: v for k, v in state_dict.items()}
+    return dict(state_dict)
+
+
+def describe(obj: object) -> str:
+    """What a loaded object that is not a Sea-RAFT state dict looks like, for error messages."""
+    if not isinstance(obj, Mapping):
+        return f"a {type(obj).__name__}, not a state dict"
+    keys = [str(k) for k in obj]
+    if any(k in obj for k in WRAPPERS) or "epoch" in obj:
+        inner = next((obj[k] for k in WRAPPERS if isinstance(obj.get(k), Mapping)), None)
+        inside = f"; its state dict is {describe(inner)}" if inner is not None else ""
+        return f"a training checkpoint dict (keys: {_names(keys)}){inside}"
+    if any("fp_transformer." in k or "backbone.0.body." in k for k in keys):
+        return "an MVOFormer state dict (fp_transformer.*, backbone.0.body.* keys)"
+    if any(k.endswith(("cls_token", "storage_tokens")) or ".attn.qkv." in k for k in keys):
+        return "a DINOv3 / ViT backbone state dict (cls_token, blocks.*.attn.qkv.* keys)"
+    return f"a state dict without Sea-RAFT keys (first keys: {_names(keys)})"
+
+
+def is_sea_raft(state_dict: Mapping[str, object]) -> bool:
+    """Whether a (prefix-stripped) mapping holds Sea-RAFT's marker keys."""
+    return all(k in state_dict for k in MARKERS)
+
+
+def trunk_depths(state_dict: Mapping[str, object]) -> tuple[int, int, int]:
+    """BasicBlocks per layer of fnet, read from ``fnet.layer{j}.{i}.conv1.weight`` keys."""
+    depths = []
+    for j in (1, 2, 3):
+        head = f"fnet.layer{j}."
+        blocks = {k[len(head) :].split(".", 1)[0] for k in state_dict if k.startswith(head) and k.endswith(".conv1.weight")}
+        depths.append(len(blocks))
+    return tuple(depths)
+
+
+def detect_variant(state_dict: Mapping[str, object]) -> Variant:
+    """S or M from the trunk depths (L has M's weights, so it is never detected)."""
+    depths = trunk_depths(strip_prefix(state_dict))
+    for variant in (Variant.S, Variant.M):
+        if depths == TRUNK_BLOCKS[variant]:
+            return variant
+    raise CheckpointError(
+        f"Sea-RAFT trunk depths {depths} match no released variant (S {TRUNK_BLOCKS[Variant.S]}, M {TRUNK_BLOCKS[Variant.M]})"
+    )
+
+
+def remap_sea_raft(state_dict: Mapping[str, object], config: SeaRAFTConfig | None = None) -> dict[str, Tensor]:
+    """A released Sea-RAFT state dict -> ``SeaRAFT(config).state_dict()`` layout, checked strictly.
+
+    Accepts both BatchNorm aliases of a shape-changing block (``bn3.*`` and ``downsample.1.*``, the
+    ``.pth`` layout; they must hold equal tensors) or either one alone (HF ``model.safetensors``).
+    ``config`` defaults to the released config of the detected variant. Raises CheckpointError naming
+    the keys on anything missing, unexpected, mis-shaped or of the wrong dtype.
+    """
+    sd = strip_prefix(state_dict)
+    if not is_sea_raft(sd):
+        raise CheckpointError(f"not a Sea-RAFT state dict: it looks like {describe(sd)}")
+    config = config if config is not None else SeaRAFTConfig.for_variant(detect_variant(sd))
+    expected = model_layout(config)
+    pairs = alias_pairs(official_layout(config))  # bn3 key -> downsample.1 key
+    out: dict[str, Tensor] = {}
+    for key, value in sd.items():
+        if not isinstance(value, Tensor):
+            raise CheckpointError(f"Sea-RAFT key {key} holds a {type(value).__name__}, not a tensor")
+        target = pairs.get(key)
+        if target is not None and target in sd:
+            other = sd[target]
+            if not isinstance(other, Tensor) or other.shape != value.shape or not torch.equal(other, value):
+                raise CheckpointError(f"Sea-RAFT keys {key} and {target} differ: they must be one BatchNorm registered twice")
+            continue
+        out[target or key] = value
+    problems = []
+    missing = [k for k in expected if k not in out]
+    unexpected = [k for k in out if k not in expected]
+    shapes = [f"{k} {tuple(v.shape)} != {expected[k]}" for k, v in out.items() if k in expected and tuple(v.shape) != expected[k]]
+    dtypes = [f"{k} {v.dtype}" for k, v in out.items() if k in expected and _wrong_dtype(k, v)]
+    for label, items in (("missing", missing), ("unexpected", unexpected), ("mis-shaped", shapes), ("wrong dtype", dtypes)):
+        if items:
+            problems.append(f"{label} {len(items)}: {_names(items)}")
+    if problems:
+        raise CheckpointError(f"Sea-RAFT state dict does not fit {_config_name(config)}: " + "; ".join(problems))
+    return {k: out[k] for k in expected}
+
+
+def _wrong_dtype(key: str, value: Tensor) -> bool:
+    if key.endswith("num_batches_tracked"):
+        return value.dtype.is_floating_point or value.dtype == torch.bool
+    return not value.dtype.is_floating_point
+
+
+def _config_name(config: SeaRAFTConfig) -> str:
+    for variant in (Variant.S, Variant.M, Variant.L):
+        if config == SeaRAFTConfig.for_variant(variant):
+            return f"variant {variant.value}"
+    return f"the given config (trunk {config.trunk_blocks}, dim {config.dim})"
+
+
+def read_state_dict(path: str | Path) -> dict[str, Tensor]:
+    """The Sea-RAFT state dict inside a ``.pth`` (torch.load, weights_only) or ``.safetensors`` file.
+
+    Unwraps a training-checkpoint dict (``model_state`` / ``state_dict``) and a ``module.`` prefix.
+    Raises FileNotFoundError, or CheckpointError saying what the file looks like instead.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"Sea-RAFT checkpoint {path} does not exist")
+    if path.suffix == ".safetensors":
+        try:
+            obj: object = read_safetensors(path)[0]
+        except SafetensorsError as e:
+            raise CheckpointError(str(e)) from None
+    else:
+        try:
+            obj = torch.load(path, map_location="cpu", weights_only=True)
+        except Exception as e:  # pickle, zip and torch errors alike: the file is not a weights-only checkpoint
+            reason = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+            raise CheckpointError(f"{path.name} is not a PyTorch checkpoint loadable with weights_only=True: {reason}") from None
+    if isinstance(obj, Mapping) and not is_sea_raft(strip_prefix(obj)):
+        inner = next((obj[k] for k in WRAPPERS if isinstance(obj.get(k), Mapping)), None)
+        if inner is not None and is_sea_raft(strip_prefix(inner)):
+            obj = inner
+    if not isinstance(obj, Mapping) or not is_sea_raft(strip_prefix(obj)):
+        raise CheckpointError(f"{path.name} is not a Sea-RAFT checkpoint: it looks like {describe(obj)}")
+    return strip_prefix(obj)
+
+
+def load_sea_raft(
+    path: str | Path,
+    variant: Variant | str | None = None,
+    *,
+    sampler: Sampler | str = Sampler.GRID,
+    option: str = "variant",
+) -> SeaRAFT:
+    """Build Sea-RAFT for the file's weights and load them strictly; returned in eval mode.
+
+    variant: None to take the detected one (S or M); S, M or L to insist (L = M weights, 12 iterations).
+    option: how the caller names its variant setting in the mismatch message (e.g. "--sea-raft-variant").
+    """
+    path = Path(path)
+    state_dict = read_state_dict(path)
+    found = detect_variant(state_dict)
+    asked = None if variant is None else parse_variant(variant)
+    if asked is not None and TRUNK_BLOCKS[asked] != TRUNK_BLOCKS[found]:
+        hint = " (L runs M weights for 12 iterations)" if asked is Variant.L else ""
+        raise CheckpointError(f"{path.name} holds variant {found.value} weights, {option} {asked.value} was asked{hint}")
+    config = SeaRAFTConfig.for_variant(asked or found)
+    model = SeaRAFT(config, sampler=sampler)
+    model.load_state_dict(remap_sea_raft(state_dict, config), strict=True)
+    return model.eval()

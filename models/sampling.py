@@ -74,7 +74,8 @@ def gather_sample(feat: Tensor, grid: Tensor, align_corners: bool) -> Tensor:
     # One flat Gather(axis=0) over an (N*H*W, C) table: no index expansion over channels.
     table = feat.flatten(2).transpose(1, 2).reshape(n * h * w, c)  # (N*H*W, C)
     offset = (torch.arange(n, device=feat.device) * (h * w)).view(n, 1, 1, 1)
-    taps = table[(index + offset).reshape(-1)].view(n, ho, wo, 4, c)
+    # index_select exports as Gather(axis=0); table[index] would become GatherND.
+    taps = torch.index_select(table, 0, (index + offset).reshape(-1)).view(n, ho, wo, 4, c)
     out = (taps * weight.unsqueeze(-1)).sum(dim=3)  # (N, Ho, Wo, C)
     return out.permute(0, 3, 1, 2)
 

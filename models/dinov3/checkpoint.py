@@ -20,7 +20,7 @@ from .config import PRESETS, DINOv3Config, preset
 from .hf_layout import from_hf, is_hf_layout
 from .layers import k_bias_mask
 from .layout import official_layout
-from .safetensors_file import SafetensorsError, read_safetensors
+from mvoformer.models.safetensors_io import SafetensorsError, read_safetensors
 from .vit import DINOv3ViT
 
 MVOFORMER_PREFIX = "dinov3.dinov3."
@@ -56,9 +56,9 @@ def read_checkpoint(path: str | os.PathLike) -> Mapping[str, object]:
         raise CheckpointError("no such file")
     if path.suffix == ".safetensors":
         try:
-            return read_safetensors(path)
+            return read_safetensors(path)[0]
         except SafetensorsError as err:
-            raise CheckpointError(str(err).removeprefix(f"{path}: ")) from None
+            raise CheckpointError(str(err).removeprefix(f"{path.name}: ")) from None
     try:
         obj = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:  # torch.load raises many types (pickle, zip, weights_only refusals)

@@ -179,5 +179,5 @@ def test_unreadable_files_are_named(tmp_path):
     with pytest.raises(CheckpointError, match="list.pth: holds a list, not a state dict"):
         load_dinov3(tmp_path / "list.pth")
     (tmp_path / "short.safetensors").write_bytes(b"\x01")
-    with pytest.raises(CheckpointError, match="short.safetensors: too short"):
+    with pytest.raises(CheckpointError, match="short.safetensors: not a safetensors file"):
         load_dinov3(tmp_path / "short.safetensors")

@@ -1,0 +1,147 @@
+"""The MVOFormer checkpoint of an export (``--mvoformer``) -> the pose network and, if it has them, the
+DINOv3 weights. Official files (``MVOFormer.pth``, ``stage_1_model.pth``) and this project's training
+checkpoints (``checkpoint_format``) alike; the configuration is detected or checked.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+from torch import Tensor
+
+from mvoformer.export import checkpoint_format as fmt
+from mvoformer.export.files import CheckpointFile, SourceError, listing, read_checkpoint, strip_module
+from mvoformer.models.dinov3 import DINOv3Config
+from mvoformer.models.mvoformer import MVOFormerConfig, PoseNetwork, load_mvoformer_state
+from mvoformer.models.mvoformer.checkpoint import CheckpointError as MVOCheckpointError
+from mvoformer.models.mvoformer.layout import DINOV3_PREFIX
+from mvoformer.models.sampling import Sampler
+from mvoformer.runtime.contract import Configuration, FlowSource
+from mvoformer.runtime.dis_flow import DISParams
+
+
+@dataclass
+class DecoderSource:
+    configuration: Configuration
+    network: PoseNetwork
+    dinov3_state: dict[str, Tensor] | None
+    dinov3_config: DINOv3Config | None
+    flow_source: FlowSource | None  # what the checkpoint says it was trained on, if it says
+    dis: DISParams | None
+    file: CheckpointFile
+
+
+def _own_names(state: Mapping[str, object]) -> bool:
+    """Whether a state dict uses PoseNetwork's own names rather than the official ones."""
+    return any(k.startswith(("resnet.", "decoder.layers.", "head.heads.")) for k in state)
+
+
+def _load_network(config: MVOFormerConfig, state: Mapping[str, Tensor], label: str) -> PoseNetwork:
+    network = PoseNetwork(config, Sampler.GATHER)
+    expected = network.state_dict()
+    missing = [k for k in expected if k not in state]
+    unexpected = [k for k in state if k not in expected]
+    wrong = [f"{k} {tuple(state[k].shape)} != {tuple(expected[k].shape)}" for k in expected
+             if k in state and isinstance(state[k], Tensor) and state[k].shape != expected[k].shape]
+    problems = [f"{what} {len(keys)}: {listing(keys)}" for what, keys in
+                (("missing", missing), ("unexpected", unexpected), ("mis-shaped", wrong)) if keys]
+    if problems:
+        raise SourceError(f"{label}: the state does not fit its config: " + "; ".join(problems))
+    network.load_state_dict(dict(state), strict=True)
+    return network.eval()
+
+
+def _semantic_block(state: Mapping[str, object]) -> bool:
+    return any(".uncertainty_module." in k or "cross_attn_feature." in k for k in state)
+
+
+def _detect_configuration(obj: Mapping, dinov3_given: bool, label: str) -> Configuration | None:
+    """Full if the file holds DINOv3 weights or --dinov3 is given; None (flow-only, or not an MVOFormer file:
+    the loader says which) otherwise. A full model's motion-semantic block without DINOv3 weights is refused."""
+    inner = obj.get(fmt.STATE_KEY, obj)
+    state = strip_module(inner) if isinstance(inner, Mapping) else {}
+    if state.get("query_embed.weight") is None:
+        return None
+    has_dino = any(str(k).startswith(DINOV3_PREFIX) for k in state)
+    if has_dino:
+        return Configuration.FULL
+    if not _semantic_block(state):
+        if dinov3_given:
+            raise SourceError(f"{label}: a flow-only MVOFormer checkpoint (no motion-semantic block): "
+                              "--dinov3 is not used with it")
+        return None
+    if dinov3_given:
+        return Configuration.FULL
+    raise SourceError(f"{label}: a full MVOFormer checkpoint (it holds the motion-semantic block) "
+                      "without DINOv3 weights: pass --dinov3 DINOV3.pth (or --configuration flow_only "
+                      "if this is a stage-1 file carrying an unused block)")
+
+
+def load_decoder(path: str | Path, configuration: Configuration | str | None = None,
+                 dinov3_given: bool = False) -> DecoderSource:
+    """The pose network of an MVOFormer checkpoint (official or this project's), and its DINOv3 weights if any.
+
+    configuration: None detects it (DINOv3 weights inside, or ``dinov3_given``, or a training config with
+    ``semantic`` = full; a file holding the motion-semantic block but no DINOv3 weights is refused: pass
+    --dinov3, or --configuration flow_only for a stage-1 file that carries an unused block).
+    """
+    obj, file = read_checkpoint(path, "--mvoformer")
+    label = f"--mvoformer {file.path}"
+    asked = None if configuration is None else Configuration(configuration)
+    config = fmt.config_from_checkpoint(obj, label)
+    if config is not None:
+        return _load_training_checkpoint(obj, config, asked, file, label)
+    if not isinstance(obj, Mapping):
+        raise SourceError(f"{label}: not an MVOFormer checkpoint: it holds a {type(obj).__name__}")
+    if fmt.STATE_KEY not in obj and isinstance(obj.get(fmt.STATE_DICT_KEY), Mapping):
+        obj = obj[fmt.STATE_DICT_KEY]  # a {'state_dict': ...} wrapper: judge what it wraps
+    if asked is None:
+        asked = _detect_configuration(obj, dinov3_given, label)
+    try:
+        ck = load_mvoformer_state(obj, asked)
+    except MVOCheckpointError as error:
+        raise SourceError(f"{label}: {str(error).removeprefix('<state dict>: ')}") from None
+    network = PoseNetwork(ck.config, Sampler.GATHER)
+    network.load_state_dict(ck.network_state, strict=True)
+    return DecoderSource(ck.configuration, network.eval(), ck.dinov3_state, None, None, None, file)
+
+
+def _load_training_checkpoint(obj: Mapping, config: MVOFormerConfig, asked: Configuration | None,
+                              file: CheckpointFile, label: str) -> DecoderSource:
+    configuration = Configuration.FULL if config.semantic else Configuration.FLOW_ONLY
+    if asked is not None and asked is not configuration:
+        raise SourceError(f"{label}: --configuration {asked.value} contradicts the checkpoint's config "
+                          f"(semantic={config.semantic}, i.e. {configuration.value})")
+    state = obj.get(fmt.STATE_KEY)
+    if not isinstance(state, Mapping):
+        raise SourceError(f"{label}: a training checkpoint with a config but no '{fmt.STATE_KEY}' state dict")
+    state = strip_module(state)
+    dino_state = {k[len(DINOV3_PREFIX):]: v for k, v in state.items() if k.startswith(DINOV3_PREFIX)} or None
+    if dino_state is None and isinstance(obj.get(fmt.DINOV3_STATE_KEY), Mapping):
+        dino_state = dict(obj[fmt.DINOV3_STATE_KEY])
+    if _own_names(state):
+        network = _load_network(config, {k: v for k, v in state.items() if not k.startswith(DINOV3_PREFIX)}, label)
+    else:
+        try:
+            ck = load_mvoformer_state(obj, configuration, base_config=config)
+        except MVOCheckpointError as error:
+            raise SourceError(f"{label}: {str(error).removeprefix('<state dict>: ')}") from None
+        if ck.config != config:
+            diff = [f"{f} {getattr(config, f)} (tensors: {getattr(ck.config, f)})"
+                    for f in fmt.config_to_dict(config) if getattr(config, f) != getattr(ck.config, f)]
+            raise SourceError(f"{label}: the config entry disagrees with the tensors: {listing(diff)}")
+        network = PoseNetwork(config, Sampler.GATHER)
+        network.load_state_dict(ck.network_state, strict=True)
+        network.eval()
+    dino_config = None
+    if obj.get(fmt.DINOV3_CONFIG_KEY) is not None:
+        dino_config = fmt.dataclass_from_dict(DINOv3Config, obj[fmt.DINOV3_CONFIG_KEY], label)
+    flow_source = obj.get(fmt.FLOW_SOURCE_KEY)
+    try:
+        flow_source = None if flow_source is None else FlowSource(flow_source)
+        dis = None if obj.get(fmt.DIS_KEY) is None else DISParams.from_manifest(obj[fmt.DIS_KEY])
+    except (ValueError, TypeError) as error:
+        raise SourceError(f"{label}: {error}") from None
+    return DecoderSource(configuration, network, dino_state, dino_config, flow_source, dis, file)

@@ -1,0 +1,142 @@
+"""mvo-export through the real CLI: tiny random checkpoints in, a model directory the runtime runs out;
+bad input is one line on stderr and exit code 2; --help never imports torch."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+pytest.importorskip("torch")
+pytest.importorskip("onnxscript")
+
+import torch  # noqa: E402
+from typer.testing import CliRunner  # noqa: E402
+
+from mvoformer.cli.export import DISPreset, SeaRAFTVariant, app  # noqa: E402
+from mvoformer.export.registry import example_intrinsics, textured_frames  # noqa: E402
+from mvoformer.export.testing import (TINY_SIZE, one_torch_thread, tiny_model_dir,  # noqa: E402
+                                      write_tiny_checkpoints)
+from mvoformer.models.dinov3 import VITS16PLUS, random_state_dict  # noqa: E402
+from mvoformer.models.sea_raft import SeaRAFTConfig, Variant, random_official_state_dict  # noqa: E402
+from mvoformer.runtime.contract import MANIFEST_NAME, Configuration, FlowSource  # noqa: E402
+from mvoformer.runtime.dis_flow import PRESETS  # noqa: E402
+from mvoformer.runtime.model_dir import load_model_dir, sha256_file  # noqa: E402
+from mvoformer.runtime.odometry import Odometry  # noqa: E402
+
+SIZE = ["--height", str(TINY_SIZE[0]), "--width", str(TINY_SIZE[1])]
+
+
+@pytest.fixture(autouse=True)
+def torch_threads():
+    """Tiny models on one torch thread (see export.testing.one_torch_thread)."""
+    with one_torch_thread():
+        yield
+
+
+def make_runner() -> CliRunner:
+    try:
+        return CliRunner(mix_stderr=False)  # click < 8.2 mixes stderr into output by default
+    except TypeError:
+        return CliRunner()
+
+
+def run(*args: str):
+    return make_runner().invoke(app, [str(a) for a in args])
+
+
+def one_line_error(result, *fragments: str) -> None:
+    assert result.exit_code == 2, result.output
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), result.stderr
+    for fragment in fragments:
+        assert fragment in lines[0], lines[0]
+
+
+@pytest.fixture(scope="module")
+def checkpoints(tmp_path_factory):
+    """Tiny full model with its DINOv3 weights in a separate file, and a tiny Sea-RAFT (for the error cases;
+    the full-size test exports such a model through this CLI)."""
+    return write_tiny_checkpoints(tmp_path_factory.mktemp("ck"), Configuration.FULL, FlowSource.SEA_RAFT,
+                                  dino_inside=False)
+
+
+def test_cli_exports_a_model_directory_that_the_runtime_runs(tmp_path):
+    ck = write_tiny_checkpoints(tmp_path / "ck", Configuration.FLOW_ONLY, FlowSource.DIS)
+    out = tmp_path / "model"
+    out.mkdir()  # an empty directory is fine
+    result = run("--mvoformer", ck.mvoformer, "--flow-source", "dis", "--out", out, *SIZE)
+    assert result.exit_code == 0, result.output + str(result.exception)
+    assert "decoder.onnx" in result.output and "motion max abs" in result.output  # verified after export
+    assert sorted(p.name for p in out.iterdir()) == ["decoder.onnx", MANIFEST_NAME]
+    spec = load_model_dir(out)
+    assert spec.configuration is Configuration.FLOW_ONLY and spec.flow_source is FlowSource.DIS
+    assert spec.dis_params == {"preset": "medium", "finest_scale": None, "variational_iterations": None}
+    manifest = json.loads((out / MANIFEST_NAME).read_text())
+    assert manifest["checkpoints"]["mvoformer"] == {"file": ck.mvoformer.name, "sha256": sha256_file(ck.mvoformer)}
+    # The same checkpoint through the library gives the same bytes (reproducible, no paths or times inside).
+    reference = tiny_model_dir(tmp_path / "ref", Configuration.FLOW_ONLY, FlowSource.DIS)
+    assert sha256_file(out / "decoder.onnx") == sha256_file(reference / "decoder.onnx")
+    h, w = TINY_SIZE
+    frames = textured_frames(3, h, w)
+    vo = Odometry(out, intrinsics=example_intrinsics(h, w).as_tuple(), device="cpu", threads=2, bgr=False)
+    motions = [vo.track(f.permute(1, 2, 0).numpy().astype(np.uint8)).motion for f in frames][1:]
+    assert np.isfinite(motions).all() and np.abs(motions).max() > 1e-3
+
+    # Now the directory holds a model: refused without --force (what --force replaces: test_onnx_io).
+    one_line_error(run("--mvoformer", ck.mvoformer, "--flow-source", "dis", "--out", out, *SIZE),
+                   "is not empty", "--force")
+
+
+@pytest.fixture(scope="module")
+def sea_raft_s(tmp_path_factory):
+    path = tmp_path_factory.mktemp("s") / "SEA-RAFT-S.pth"
+    torch.save(random_official_state_dict(SeaRAFTConfig.for_variant("S"), seed=1), path)
+    return path
+
+
+def test_bad_inputs_get_one_line_and_exit_2(checkpoints, sea_raft_s, tmp_path):
+    out = ("--out", tmp_path / "never")
+    dino = tmp_path / "dinov3_vits16plus.pth"
+    torch.save(random_state_dict(VITS16PLUS), dino)
+    one_line_error(run("--mvoformer", dino, "--sea-raft", sea_raft_s, *out),
+                   "--mvoformer", "not an MVOFormer checkpoint", "DINOv3")
+    one_line_error(run("--mvoformer", checkpoints.mvoformer, "--sea-raft", sea_raft_s, "--sea-raft-variant", "M",
+                       "--dinov3", checkpoints.dinov3, *out),
+                   "holds variant S weights, --sea-raft-variant M was asked")
+    truncated = tmp_path / "MVOFormer.pth"
+    truncated.write_bytes(checkpoints.mvoformer.read_bytes()[:2000])
+    one_line_error(run("--mvoformer", truncated, "--sea-raft", sea_raft_s, *out), "not a readable checkpoint")
+    one_line_error(run("--mvoformer", checkpoints.mvoformer, "--sea-raft", checkpoints.sea_raft, *out),
+                   "without DINOv3 weights: pass --dinov3")
+    one_line_error(run("--mvoformer", tmp_path / "missing.pth", "--sea-raft", sea_raft_s, *out), "no such file")
+    one_line_error(run("--mvoformer", checkpoints.mvoformer, "--out", tmp_path / "x", "--height", "484"),
+                   "multiple of 8")
+    assert not (tmp_path / "never").exists()
+
+
+def test_cli_choices_mirror_the_library_enums():
+    assert [v.value for v in SeaRAFTVariant] == [v.value for v in Variant]
+    assert [p.value for p in DISPreset] == list(PRESETS)
+
+
+def test_help_does_not_import_torch():
+    code = """
+import sys
+class Block:
+    def find_spec(self, name, path=None, target=None):
+        if name.split('.')[0] in ('torch', 'onnx', 'onnxscript'):
+            raise ImportError('blocked: ' + name)
+sys.meta_path.insert(0, Block())
+from mvoformer.cli.export import main
+sys.argv = ['mvo-export', '--help']
+main()
+"""
+    env = {**os.environ, "COLUMNS": "200"}  # rich shortens long option names in narrow terminals
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert out.returncode == 0, out.stderr
+    assert "--mvoformer" in out.stdout and "--sea-raft-variant" in out.stdout

@@ -1,4 +1,4 @@
-"""Helpers every benchmark needs: provenance of a record, a dataset's frames, ground truth per frame.
+"""Helpers every benchmark needs: provenance of a record, ground truth per frame.
 
 numpy + OpenCV only (the runtime's dependencies), so the benchmarks run where the runtime does.
 """
@@ -6,22 +6,18 @@ numpy + OpenCV only (the runtime's dependencies), so the benchmarks run where th
 from __future__ import annotations
 
 import datetime as dt
-import logging
 import os
 import platform
-from collections.abc import Iterator
 from pathlib import Path
 
 import cv2
 import numpy as np
 
-from mvoformer.runtime.datasets import DatasetSequence
 from mvoformer.runtime.evaluation.association import nearest_indices
 from mvoformer.runtime.frames import Frame
 from mvoformer.runtime.preprocess import InputError
 from mvoformer.runtime.trajectory import Trajectory
 
-log = logging.getLogger("mvoformer")
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -56,35 +52,6 @@ def provenance() -> dict:
         "commit": git_commit(),
         "versions": {"python": platform.python_version(), "numpy": np.__version__, "opencv": cv2.__version__},
     }
-
-
-class SequenceFrames:
-    """A dataset's frames as `FrameSource` yields a folder's: after ``start``, every ``stride``-th, at most
-    ``max_frames``; files that do not decode are skipped with a warning and counted in ``skipped``."""
-
-    def __init__(self, sequence: DatasetSequence, start: int = 0, stride: int = 1, max_frames: int | None = None):
-        if stride < 1:
-            raise InputError(f"--stride must be at least 1, got {stride}")
-        if start < 0:
-            raise InputError(f"--start must be 0 or more, got {start}")
-        if max_frames is not None and max_frames < 1:
-            raise InputError(f"--max-frames must be at least 1, got {max_frames}")
-        self.sequence, self.start, self.stride, self.max_frames = sequence, start, stride, max_frames
-        self.skipped = 0
-
-    def __iter__(self) -> Iterator[Frame]:
-        yielded = 0
-        for i in range(self.start, len(self.sequence), self.stride):
-            path = self.sequence.frames[i]
-            image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-            if image is None or image.size == 0:
-                self.skipped += 1
-                log.warning("skipping %s: the file does not decode as an image", path)
-                continue
-            yield Frame(i, float(self.sequence.timestamps[i]), image, path.name)
-            yielded += 1
-            if self.max_frames and yielded >= self.max_frames:
-                return
 
 
 class GroundTruthLookup:

@@ -51,9 +51,9 @@ from mvoformer.runtime.preprocess import InputError, Intrinsics, Preprocessor, R
 from mvoformer.runtime.trajectory import Convention, Trajectory, TrajectoryFormat, TrajectoryWriter, read_trajectory
 
 try:  # imported as benchmarks.classical (tests, other benchmarks)
-    from benchmarks._common import GroundTruthLookup, SequenceFrames, ground_truth_on_frames, provenance
+    from benchmarks._common import GroundTruthLookup, ground_truth_on_frames, provenance
 except ModuleNotFoundError:  # run as a script: benchmarks/ is sys.path[0]
-    from _common import GroundTruthLookup, SequenceFrames, ground_truth_on_frames, provenance
+    from _common import GroundTruthLookup, ground_truth_on_frames, provenance
 
 METHOD = "classical: OpenCV DIS flow -> essential matrix (RANSAC family) -> recoverPose"
 MODEL_INPUT_SIZE = (480, 640)  # (height, width): the network's input, so both see identical frames
@@ -351,7 +351,7 @@ def run_classical(source: DatasetSequence | str | Path, intrinsics: tuple[float,
         intrinsics = intrinsics or source.intrinsics
         distortion = distortion if distortion is not None else source.distortion
         ground_truth = ground_truth if ground_truth is not None else source.ground_truth
-        frames = SequenceFrames(source, start, stride, max_frames)
+        frames = FrameSource.from_paths(source.frames, source.timestamps, start, stride, max_frames)
     else:
         frames = FrameSource(str(source), fps=fps, start=start, stride=stride, max_frames=max_frames)
     if intrinsics is None:

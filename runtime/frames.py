@@ -88,14 +88,7 @@ class FrameSource:
 
     def __init__(self, source: str, fps: float | None = None, start: int = 0, stride: int = 1,
                  max_frames: int | None = None, timestamps: list[float] | None = None):
-        if stride < 1:
-            raise InputError(f"--stride must be at least 1, got {stride}")
-        if start < 0:
-            raise InputError(f"--start must be 0 or more, got {start}")
-        if max_frames is not None and max_frames < 1:
-            raise InputError(f"--max-frames must be at least 1, got {max_frames}")
-        self.source, self.fps, self.start, self.stride, self.max_frames = source, fps, start, stride, max_frames
-        self.skipped = 0
+        self._set_options(source, fps, start, stride, max_frames)
         has_magic = globlib.has_magic(source)
         if not has_magic and not os.path.exists(source):
             raise InputError(f"input not found: {source}")
@@ -109,14 +102,38 @@ class FrameSource:
             self.frame_count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
             self.video_fps = cap.get(cv2.CAP_PROP_FPS) or None
             cap.release()
-            self.paths: list[str] = []
-            self.times: list[float] = []
         else:
-            self.paths = list_images(source)
-            self.times = timestamps if timestamps is not None else name_timestamps(self.paths, fps)
-            if len(self.times) != len(self.paths):
-                raise InputError(f"{len(self.times)} timestamps for {len(self.paths)} images in {source}")
-            self.frame_count = len(self.paths)
+            paths = list_images(source)
+            self._set_images(paths, timestamps if timestamps is not None else name_timestamps(paths, fps))
+
+    @classmethod
+    def from_paths(cls, paths: list[str | Path], timestamps: list[float], start: int = 0, stride: int = 1,
+                   max_frames: int | None = None) -> FrameSource:
+        """A source over an explicit, ordered list of image files with their timestamps (a dataset's frame
+        list, which need not be every image of its folder)."""
+        self = cls.__new__(cls)
+        self._set_options(str(Path(paths[0]).parent) if paths else "", None, start, stride, max_frames)
+        self.is_video = False
+        self._set_images([str(p) for p in paths], [float(t) for t in timestamps])
+        return self
+
+    def _set_options(self, source: str, fps: float | None, start: int, stride: int, max_frames: int | None):
+        if stride < 1:
+            raise InputError(f"--stride must be at least 1, got {stride}")
+        if start < 0:
+            raise InputError(f"--start must be 0 or more, got {start}")
+        if max_frames is not None and max_frames < 1:
+            raise InputError(f"--max-frames must be at least 1, got {max_frames}")
+        self.source, self.fps, self.start, self.stride, self.max_frames = source, fps, start, stride, max_frames
+        self.skipped = 0
+        self.paths: list[str] = []
+        self.times: list[float] = []
+        self.video_fps = None
+
+    def _set_images(self, paths: list[str], times: list[float]) -> None:
+        if len(times) != len(paths):
+            raise InputError(f"{len(times)} timestamps for {len(paths)} images in {self.source}")
+        self.paths, self.times, self.frame_count = paths, times, len(paths)
 
     def _wanted(self, i: int) -> bool:
         return i >= self.start and (i - self.start) % self.stride == 0

@@ -22,7 +22,7 @@ from mvoformer.runtime.dis_flow import DISFlow, DISParams, grey_u8
 from mvoformer.runtime.model_dir import ModelError, ModelSpec, load_model_dir
 from mvoformer.runtime.pose_chain import PoseChain, ScaleMode
 from mvoformer.runtime.preprocess import Intrinsics, Preprocessor, ResizePolicy
-from mvoformer.runtime.providers import Device, create_session
+from mvoformer.runtime.providers import Device, create_session, resolve_providers
 
 
 @dataclass(frozen=True)
@@ -50,20 +50,22 @@ class Odometry:
     ...     pose = vo.track(frame, t)    # pose.matrix: (4, 4) camera-to-world
     """
 
-    def __init__(self, model_dir: str | Path | None = None, intrinsics: tuple[float, float, float, float] = None,
+    def __init__(self, model_dir: str | Path | ModelSpec | None = None,
+                 intrinsics: tuple[float, float, float, float] = None,
                  distortion: tuple[float, ...] | None = None, device: Device | str = Device.AUTO,
                  threads: int | None = None, scale: ScaleMode | str = ScaleMode.NETWORK,
                  resize: ResizePolicy | str = ResizePolicy.COVER, bgr: bool = True):
         if intrinsics is None:
             raise ValueError("intrinsics (fx, fy, cx, cy) are required")
-        self.spec: ModelSpec = load_model_dir(model_dir)
+        self.spec = model_dir if isinstance(model_dir, ModelSpec) else load_model_dir(model_dir)
         self.intrinsics = Intrinsics(*map(float, intrinsics))
         self.distortion = tuple(distortion) if distortion else None
         self.chain = PoseChain(scale)
         self.resize = ResizePolicy(resize)
         self.bgr = bgr
         self.times = StageTimes()
-        self.sessions = {g: create_session(p, device, threads) for g, p in self.spec.graphs.items()}
+        providers = resolve_providers(device)  # resolved once: one fallback warning per pipeline
+        self.sessions = {g: create_session(p, providers, threads) for g, p in self.spec.graphs.items()}
         self._check_sessions()
         self.dis = DISFlow(DISParams.from_manifest(self.spec.dis_params)) \
             if self.spec.flow_source is FlowSource.DIS else None

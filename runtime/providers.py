@@ -66,9 +66,10 @@ def session_options(threads: int | None) -> ort.SessionOptions:
     return opts
 
 
-def create_session(path: str, device: Device | str = Device.AUTO, threads: int | None = None
+def create_session(path: str, device: Device | str | list[str] = Device.AUTO, threads: int | None = None
                    ) -> ort.InferenceSession:
-    providers = resolve_providers(device)
+    """A session on ``device`` (a name, or a provider list already resolved by ``resolve_providers``)."""
+    providers = device if isinstance(device, list) else resolve_providers(device)
     session = ort.InferenceSession(str(path), sess_options=session_options(threads), providers=providers)
     used = session.get_providers()
     if providers[0] not in used:

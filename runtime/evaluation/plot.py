@@ -47,14 +47,16 @@ def _tick_label(value: float, step: float) -> str:
     return f"{value:.{decimals}f}"
 
 
-def plot_trajectories(path: str | Path, gt_positions: np.ndarray, estimates: Sequence[tuple[str, np.ndarray]],
+def plot_trajectories(path: str | Path, gt_positions: np.ndarray | None, estimates: Sequence[tuple[str, np.ndarray]],
                       title: str = "", size: tuple[int, int] = (900, 800), gt_label: str = "ground truth") -> Path:
-    """Write a PNG: ``gt_positions`` (N, 3) and each (label, (M, 3)) estimate, top-down.
+    """Write a PNG: ``gt_positions`` (N, 3) (or None: no reference) and each (label, (M, 3)) estimate,
+    top-down.
 
     size: (width, height) in pixels. Returns the path written.
     """
-    gt = np.asarray(gt_positions, dtype=np.float64).reshape(-1, 3)
-    curves = [(gt_label, gt, GT_COLOUR, 2)] + [
+    reference = [] if gt_positions is None else [
+        (gt_label, np.asarray(gt_positions, dtype=np.float64).reshape(-1, 3), GT_COLOUR, 2)]
+    curves = reference + [
         (label, np.asarray(p, dtype=np.float64).reshape(-1, 3), EST_COLOURS[k % len(EST_COLOURS)], 2)
         for k, (label, p) in enumerate(estimates)]
     everything = np.concatenate([c[1] for c in curves])

@@ -27,6 +27,9 @@ class MVOFormerConfig:
     resnet_width: int = 64
     resnet_depths: tuple[int, ...] = (3, 4, 6, 3)
     input_downsample: int = 4  # cat(flow, intrinsics) is resized by 1/4 before the ResNet
+    # "frozen": the official FrozenBatchNorm2d (buffers); "batch": trainable BatchNorm2d, for trunks
+    # trained from scratch (the bundled default model). Official checkpoints need "frozen".
+    resnet_norm: str = "frozen"
     # Official training freezes conv1 and layer1 (requires_grad False); their batch norms are buffers.
     freeze_stem: bool = True
     # Transformer.
@@ -56,6 +59,8 @@ class MVOFormerConfig:
 
     def __post_init__(self) -> None:
         problems = []
+        if self.resnet_norm not in ("frozen", "batch"):
+            problems.append(f"resnet_norm must be 'frozen' or 'batch', got '{self.resnet_norm}'")
         if len(self.resnet_depths) != 4 or min(self.resnet_depths) < 1:
             problems.append(f"resnet_depths must be 4 positive block counts, got {self.resnet_depths}")
         if self.num_levels < 3:

@@ -48,7 +48,7 @@ class PoseNetwork(nn.Module):
         config = config or MVOFormerConfig.full()
         self.config = config
         d = config.hidden_dim
-        self.resnet = ResNet(4, config.resnet_width, config.resnet_depths)
+        self.resnet = ResNet(4, config.resnet_width, config.resnet_depths, config.resnet_norm)
         self.input_proj = _input_projections(config)
         self.level_embed = nn.Parameter(torch.empty(config.num_levels, d))
         self.query_embed = nn.Embedding(config.num_queries, 2 * d)

@@ -2,7 +2,10 @@
 
 torchvision's module names (`conv1`, `bn1`, `layer1..4.{i}.{conv1..3,bn1..3,downsample.0/1}`) so the
 official `backbone.0.body.*` tensors load by a prefix change; written here because torchvision is not a
-dependency. Batch norms are frozen (the official `FrozenBatchNorm2d`): four buffers, no running update.
+dependency. Batch norms are frozen (the official `FrozenBatchNorm2d`: four buffers, no running update),
+which suits the official ImageNet-initialised trunk. A trunk trained from scratch has identity statistics
+there and no normalisation at all (first-step gradient norms near 1e6), so ``norm="batch"`` gives it
+ordinary trainable BatchNorm2d; in eval mode both compute the same affine map, and both export as one.
 """
 
 from __future__ import annotations
@@ -31,24 +34,33 @@ class FrozenBatchNorm2d(nn.Module):
         return x * scale + shift
 
 
+NORMS = {"frozen": FrozenBatchNorm2d, "batch": nn.BatchNorm2d}
+
+
+def norm_layer(kind: str, channels: int) -> nn.Module:
+    if kind not in NORMS:
+        raise ValueError(f"resnet norm must be one of {sorted(NORMS)}, got '{kind}'")
+    return NORMS[kind](channels)
+
+
 class Bottleneck(nn.Module):
     """1x1 -> 3x3 (stride here, "ResNet v1.5") -> 1x1 x4, residual, ReLU."""
 
     expansion = 4
 
-    def __init__(self, in_channels: int, width: int, stride: int) -> None:
+    def __init__(self, in_channels: int, width: int, stride: int, norm: str = "frozen") -> None:
         super().__init__()
         out_channels = width * self.expansion
         self.conv1 = nn.Conv2d(in_channels, width, 1, bias=False)
-        self.bn1 = FrozenBatchNorm2d(width)
+        self.bn1 = norm_layer(norm, width)
         self.conv2 = nn.Conv2d(width, width, 3, stride=stride, padding=1, bias=False)
-        self.bn2 = FrozenBatchNorm2d(width)
+        self.bn2 = norm_layer(norm, width)
         self.conv3 = nn.Conv2d(width, out_channels, 1, bias=False)
-        self.bn3 = FrozenBatchNorm2d(out_channels)
+        self.bn3 = norm_layer(norm, out_channels)
         self.downsample = None
         if stride != 1 or in_channels != out_channels:
             self.downsample = nn.Sequential(nn.Conv2d(in_channels, out_channels, 1, stride=stride, bias=False),
-                                            FrozenBatchNorm2d(out_channels))
+                                            norm_layer(norm, out_channels))
 
     def forward(self, x: Tensor) -> Tensor:
         out = torch.relu(self.bn1(self.conv1(x)))
@@ -65,19 +77,20 @@ class ResNet(nn.Module):
     with w = base width (64 for ResNet-50: 512, 1024, 2048 channels).
     """
 
-    def __init__(self, in_channels: int = 4, width: int = 64, depths: tuple[int, ...] = (3, 4, 6, 3)) -> None:
+    def __init__(self, in_channels: int = 4, width: int = 64, depths: tuple[int, ...] = (3, 4, 6, 3),
+                 norm: str = "frozen") -> None:
         super().__init__()
         self.conv1 = nn.Conv2d(in_channels, width, 7, stride=2, padding=3, bias=False)
-        self.bn1 = FrozenBatchNorm2d(width)
+        self.bn1 = norm_layer(norm, width)
         self.maxpool = nn.MaxPool2d(3, stride=2, padding=1)
         channels = width
         stages = []
         for index, blocks in enumerate(depths):
             stage_width = width * 2**index
             stride = 1 if index == 0 else 2
-            layers = [Bottleneck(channels, stage_width, stride)]
+            layers = [Bottleneck(channels, stage_width, stride, norm)]
             channels = stage_width * Bottleneck.expansion
-            layers += [Bottleneck(channels, stage_width, 1) for _ in range(blocks - 1)]
+            layers += [Bottleneck(channels, stage_width, 1, norm) for _ in range(blocks - 1)]
             stages.append(nn.Sequential(*layers))
         self.layer1, self.layer2, self.layer3, self.layer4 = stages
 

@@ -73,8 +73,9 @@ def rotate(points: np.ndarray, rot: np.ndarray) -> np.ndarray:
 
 
 def random_intrinsics(rng: np.random.Generator, height: int, width: int) -> Intrinsics:
-    """Horizontal field of view 50..95 degrees, fy within 2 % of fx, principal point up to 4 % off centre."""
-    hfov = np.deg2rad(rng.uniform(50.0, 95.0))
+    """Horizontal field of view 35..95 degrees (35: a KITTI frame cropped to 4:3), fy within 2 % of fx,
+    principal point up to 4 % off centre."""
+    hfov = np.deg2rad(rng.uniform(35.0, 95.0))
     fx = width / 2.0 / np.tan(hfov / 2.0)
     fy = fx * rng.uniform(0.98, 1.02)
     cx = width / 2.0 + rng.uniform(-0.04, 0.04) * width

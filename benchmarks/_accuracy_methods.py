@@ -1,0 +1,156 @@
+"""The two methods of the accuracy benchmark on one decoded sequence, and their scores.
+
+network:   `runtime.Odometry` with the model directory, ``--scale network`` (translation as predicted).
+classical: `benchmarks.classical.ClassicalVO` (DIS flow -> essential matrix -> recoverPose) at the model's
+           input size, so both see the same preprocessed pixels; its steps have unit length.
+
+Scores (`score`), each computed on its own so that one that cannot be (a Sim(3) alignment of an estimate
+that never moves, no RPE pair) is reported with its reason while the others still are:
+
+    ate_sim3_m         ATE RMSE after Umeyama Sim(3) alignment (evo_ape -as), m
+    ate_gt_scale_m     the same after every estimated step is rescaled to the GT step length (TartanVO /
+                       MVOFormer Tester protocol), m
+    rpe_rot_deg        mean RPE rotation over consecutive frames (delta 1 frame, no alignment), deg
+    mean_translation   mean |t| of the raw estimated motions per frame (network scale; the classical
+                       baseline's steps are 1, or 0 where it found no parallax)
+    mean_rotation_deg  mean rotation angle of the raw estimated motions per frame, deg
+    fps                frames / seconds spent in ``track`` (decoding and model loading excluded)
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mvoformer.runtime.evaluation import EvaluationError, evaluate
+from mvoformer.runtime.model_dir import ModelSpec
+from mvoformer.runtime.odometry import Odometry
+from mvoformer.runtime.pose_chain import ScaleMode
+from mvoformer.runtime.trajectory import Convention, Trajectory
+
+try:  # imported as benchmarks._accuracy_methods (tests)
+    from benchmarks._accuracy_sequences import EvalSequence
+    from benchmarks.classical import ClassicalVO, motion_summary
+except ModuleNotFoundError:  # run as a script: benchmarks/ is sys.path[0]
+    from _accuracy_sequences import EvalSequence
+    from classical import ClassicalVO, motion_summary
+
+METHODS = ("network", "classical")
+METRICS = ("ate_sim3_m", "ate_gt_scale_m", "rpe_rot_deg", "mean_translation", "mean_rotation_deg", "fps")
+
+
+@dataclass(frozen=True, eq=False)
+class MethodRun:
+    """One method on one sequence: trajectory (N poses, camera convention, the frames' timestamps), raw
+    motions (N - 1, 6) NED [t, rotvec] before any scale mode, seconds inside ``track``, details for JSON."""
+
+    trajectory: Trajectory
+    motions: np.ndarray
+    seconds: float
+    details: dict = field(default_factory=dict)
+
+
+def track_all(vo, seq: EvalSequence) -> tuple[Trajectory, np.ndarray, float]:
+    """Feed every frame to ``vo`` (an `Odometry` or a `ClassicalVO`); only ``track`` is timed."""
+    poses, motions, seconds = [], [], 0.0
+    for image, stamp in zip(seq.frames, seq.timestamps):
+        t0 = time.perf_counter()
+        pose = vo.track(image, float(stamp))
+        seconds += time.perf_counter() - t0
+        poses.append(pose.matrix)
+        if pose.motion is not None:
+            motions.append(pose.motion)
+    trajectory = Trajectory(np.stack(poses), seq.timestamps, Convention.CAMERA.value)
+    return trajectory, np.asarray(motions, dtype=np.float64).reshape(-1, 6), seconds
+
+
+def _stage_ms(times) -> dict:
+    return {k: 1e3 * v / max(times.calls[k], 1) for k, v in times.seconds.items()}
+
+
+def run_network(seq: EvalSequence, spec: ModelSpec, device: str, threads: int) -> MethodRun:
+    vo = Odometry(spec, seq.intrinsics, seq.distortion, device=device, threads=threads, scale=ScaleMode.NETWORK)
+    trajectory, motions, seconds = track_all(vo, seq)
+    return MethodRun(trajectory, motions, seconds, {"providers": vo.providers, "stage_ms_per_call": _stage_ms(vo.times)})
+
+
+def run_baseline(seq: EvalSequence, input_size: tuple[int, int]) -> MethodRun:
+    vo = ClassicalVO(seq.classical_intrinsics, seq.distortion, input_size, scale=ScaleMode.NETWORK)
+    trajectory, motions, seconds = track_all(vo, seq)
+    vo.stats.seconds = vo.stats.cpu_seconds = seconds  # summary() reads them; only wall time is measured here
+    s = vo.stats.summary()
+    keep = ("pairs", "degenerate", "degenerate_by_reason", "mean_points", "mean_inliers", "stage_ms_per_call")
+    return MethodRun(trajectory, motions, seconds, {k: s[k] for k in keep if k in s})
+
+
+def _one_line(error: BaseException) -> str:
+    text = " ".join(str(error).split()) or "(no message)"
+    return text if isinstance(error, (EvaluationError, ValueError)) else f"{type(error).__name__}: {text}"
+
+
+def _finite(value) -> float:
+    if value is None or not np.isfinite(value):
+        raise EvaluationError(f"not a finite number ({value})")
+    return float(value)
+
+
+def score(run: MethodRun, gt: Trajectory, t_max_diff: float) -> tuple[dict, dict, dict]:
+    """(values, errors, details): values[metric] is a float or None, errors[metric] the one-line reason
+    where it is None, details the evaluations' summaries (alignment scale, ATE statistics, RPE)."""
+    values: dict = {m: None for m in METRICS}
+    errors: dict = {}
+    details: dict = {}
+
+    def ate(tartanvo: bool, key: str) -> float:
+        s = evaluate(run.trajectory, gt, align="sim3", t_max_diff=t_max_diff, tartanvo_scale=tartanvo)
+        details[key] = {"matched": s["matched"], "scale": s["alignment"]["scale"], "ate": s["ate"],
+                        "warnings": s["warnings"]}
+        return s["ate"]["rmse"]
+
+    def rpe_rot() -> float:
+        s = evaluate(run.trajectory, gt, align="none", t_max_diff=t_max_diff)
+        if s["rpe"] is None:
+            raise EvaluationError("; ".join(s["warnings"]) or "no RPE pairs")
+        details["rpe"] = {"matched": s["matched"], **s["rpe"]}
+        return s["rpe"]["rot_deg"]["mean"]
+
+    def motion(key: str) -> float:
+        if len(run.motions) == 0:
+            raise EvaluationError("no frame pair was tracked")
+        return motion_summary(run.motions)[key]
+
+    def fps() -> float:
+        if run.seconds <= 0:
+            raise EvaluationError("no time measured")
+        return len(run.trajectory) / run.seconds
+
+    parts = {"ate_sim3_m": lambda: ate(False, "sim3"), "ate_gt_scale_m": lambda: ate(True, "gt_scale"),
+             "rpe_rot_deg": rpe_rot, "mean_translation": lambda: motion("mean_translation"),
+             "mean_rotation_deg": lambda: motion("mean_rotation_deg"), "fps": fps}
+    for metric, compute in parts.items():
+        # Any failure of one score (degenerate alignment, no matched poses, a bug surfacing on odd data)
+        # becomes that cell's footnote: the table is the product, one bad cell must not cost the others.
+        try:
+            values[metric] = _finite(compute())
+        except Exception as error:  # noqa: BLE001 - reported, see above
+            errors[metric] = _one_line(error)
+    return values, errors, details
+
+
+def run_and_score(method: str, seq: EvalSequence, spec: ModelSpec, device: str, threads: int,
+                  t_max_diff: float) -> dict:
+    """One method on one sequence -> its JSON record; a method that fails to run gets every metric None
+    with that reason (never an exception)."""
+    t0 = time.perf_counter()
+    try:
+        run = run_network(seq, spec, device, threads) if method == "network" else run_baseline(seq, spec.input_size)
+    except Exception as error:  # noqa: BLE001 - a failed method is a row of n/a, not a failed benchmark
+        reason = _one_line(error)
+        return {"metrics": {m: None for m in METRICS}, "errors": {m: reason for m in METRICS}, "error": reason,
+                "seconds": time.perf_counter() - t0}
+    values, errors, details = score(run, seq.ground_truth, t_max_diff)
+    return {"metrics": values, "errors": errors, "error": None, "frames": len(run.trajectory),
+            "track_seconds": run.seconds, "seconds": time.perf_counter() - t0, "evaluation": details,
+            "run": run.details}

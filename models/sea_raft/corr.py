@@ -4,6 +4,11 @@ Level i correlates fmap1 with fmap2 downsampled i times; the lookup samples a (2
 ``coords / 2^i`` on every level by bilinear interpolation in pixel units with align_corners=True and zero
 padding. Two samplers give the same numbers: F.grid_sample (``Sampler.GRID``) and flat gathers
 (``Sampler.GATHER``, no GridSample node in exported graphs).
+
+The gather path uses what grid_sample cannot: the window's offsets are integers, so all (2r+1)^2 taps of a
+pixel share one pair of bilinear weights. It gathers one (2r+2)^2 block of integer cells per pixel and
+level and blends neighbouring cells once, instead of four weighted corners per tap: 100 gathers instead
+of 324, and no per-tap index arithmetic (a third of the flow graph's time on ORT CPU).
 """
 
 from __future__ import annotations
@@ -14,7 +19,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-from mvoformer.models.sampling import Sampler, bilinear_sample
+from mvoformer.models.sampling import Sampler, bilinear_sample, unnormalize
 
 
 def halve(fmap: Tensor) -> Tensor:
@@ -78,6 +83,39 @@ def lookup(pyramid: tuple[Tensor, ...], coords: Tensor, radius: int, sampler: Sa
         y = c[..., 1] + dy
         # The official normalisation, kept op for op so grid_sample sees the same floats.
         grid = torch.stack([2 * x / (wi - 1) - 1, 2 * y / (hi - 1) - 1], dim=-1)  # (B*h*w, k, k, 2)
-        sampled = bilinear_sample(corr, grid, align_corners=True, sampler=sampler)  # (B*h*w, 1, k, k)
+        if Sampler(sampler) is Sampler.GRID:
+            sampled = bilinear_sample(corr, grid, align_corners=True, sampler=sampler)  # (B*h*w, 1, k, k)
+        else:
+            # The window's first tap, through the same normalisation round trip grid_sample makes.
+            x0 = unnormalize(grid[:, 0, 0, 0], wi, align_corners=True)
+            y0 = unnormalize(grid[:, 0, 0, 1], hi, align_corners=True)
+            sampled = window_gather(corr, x0, y0, k)  # (B*h*w, k, k): [a (x), b (y)]
         levels.append(sampled.reshape(b, h, w, k * k))
     return torch.cat(levels, dim=-1).permute(0, 3, 1, 2).contiguous()  # (B, levels*k*k, h, w)
+
+
+def window_gather(corr: Tensor, x: Tensor, y: Tensor, k: int) -> Tensor:
+    """Bilinear samples of a k x k window of unit steps starting at pixel (x, y), zero outside.
+
+    corr (N, 1, H, W); x, y (N,) the window's first tap. Returns (N, k, k) with [a, b] sampled at
+    (x + a, y + b), exactly grid_sample's align_corners=True values for those points.
+    """
+    n, _, hh, ww = corr.shape
+    # A finite band keeps floor and the int64 cast defined; beyond it every cell is outside anyway.
+    x = torch.nan_to_num(x, nan=-k - 2.0).clamp(-k - 2.0, ww + 1.0)
+    y = torch.nan_to_num(y, nan=-k - 2.0).clamp(-k - 2.0, hh + 1.0)
+    fx0, fy0 = torch.floor(x), torch.floor(y)
+    wx1, wy1 = (x - fx0).view(n, 1, 1), (y - fy0).view(n, 1, 1)
+    wx0, wy0 = (fx0 + 1 - x).view(n, 1, 1), (fy0 + 1 - y).view(n, 1, 1)
+    steps = torch.arange(k + 1, device=corr.device)
+    cols = fx0.to(torch.int64).view(n, 1) + steps  # (N, k+1)
+    rows = fy0.to(torch.int64).view(n, 1) + steps
+    inside = ((rows >= 0) & (rows < hh)).unsqueeze(2) & ((cols >= 0) & (cols < ww)).unsqueeze(1)  # (N, k+1, k+1)
+    flat = (torch.arange(n, device=corr.device) * (hh * ww)).view(n, 1, 1) \
+        + rows.clamp(0, hh - 1).unsqueeze(2) * ww + cols.clamp(0, ww - 1).unsqueeze(1)  # (N, k+1, k+1)
+    # One flat Gather(axis=0) over the volume as it lies in memory (no table copy).
+    cells = torch.index_select(corr.reshape(-1), 0, flat.reshape(-1)).view(n, k + 1, k + 1)
+    cells = cells * inside.to(cells.dtype)  # [row (y), col (x)]
+    across = wx0 * cells[:, :, :k] + wx1 * cells[:, :, 1:]  # (N, k+1, k): blend along x
+    window = wy0 * across[:, :k] + wy1 * across[:, 1:]  # (N, k [b], k [a])
+    return window.transpose(1, 2)  # (N, k [a], k [b])

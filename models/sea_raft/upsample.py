@@ -29,7 +29,11 @@ def convex_upsample(data: Tensor, mask: Tensor) -> Tensor:
     the softmax runs over the 9 neighbours. Flow must be multiplied by 8 by the caller (pixel units).
     """
     b, c, h, w = data.shape
-    weights = torch.softmax(mask.view(b, 1, 9, FACTOR, FACTOR, h, w), dim=2)
+    logits = mask.view(b, 1, 9, FACTOR, FACTOR, h, w)
+    # softmax over the 9 neighbours, written out: ORT's Softmax kernel over a 9-long axis costs ~4x the
+    # max/exp/sum over the leading axis of contiguous 8*8*h*w planes. Same formula as torch.softmax.
+    e = torch.exp(logits - logits.amax(dim=2, keepdim=True))
+    weights = e / e.sum(dim=2, keepdim=True)
     taps = neighbourhood3x3(data).view(b, c, 9, 1, 1, h, w)
     up = torch.sum(weights * taps, dim=2)  # (B, C, 8, 8, h, w): (sy, sx, y, x)
     return up.permute(0, 1, 4, 2, 5, 3).reshape(b, c, FACTOR * h, FACTOR * w)

@@ -102,7 +102,9 @@ def test_gather_lookup_equals_grid_lookup():
     grid = lookup(pyr, coords, 4, Sampler.GRID)
     gather = lookup(pyr, coords, 4, Sampler.GATHER)
     assert grid.abs().max() > 1.0
-    torch.testing.assert_close(gather, grid, rtol=0, atol=2e-6)
+    # The gather path places taps at x0 + a exactly; grid_sample recomputes each tap from its normalised
+    # coordinate, whose float32 rounding (~1e-6 px at these sizes) times the map's slope is the difference.
+    torch.testing.assert_close(gather, grid, rtol=0, atol=5e-6)
 
 
 def test_neighbourhood_is_unfold():

@@ -11,7 +11,6 @@ from __future__ import annotations
 import os
 import re
 from collections.abc import Mapping
-from pathlib import Path
 
 import torch
 from torch import Tensor
@@ -20,7 +19,7 @@ from .config import PRESETS, DINOv3Config, preset
 from .hf_layout import from_hf, is_hf_layout
 from .layers import k_bias_mask
 from .layout import official_layout
-from mvoformer.models.safetensors_io import SafetensorsError, read_safetensors
+from mvoformer.models.weights_file import WeightsFileError, load_weights_file
 from .vit import DINOv3ViT
 
 MVOFORMER_PREFIX = "dinov3.dinov3."
@@ -51,19 +50,10 @@ def load_dinov3(source: str | os.PathLike | Mapping[str, object], config: DINOv3
 
 def read_checkpoint(path: str | os.PathLike) -> Mapping[str, object]:
     """The dict inside a ``.pth`` (``torch.load(weights_only=True)``) or ``.safetensors`` file."""
-    path = Path(path)
-    if not path.is_file():
-        raise CheckpointError("no such file")
-    if path.suffix == ".safetensors":
-        try:
-            return read_safetensors(path)[0]
-        except SafetensorsError as err:
-            raise CheckpointError(str(err).removeprefix(f"{path.name}: ")) from None
     try:
-        obj = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:  # torch.load raises many types (pickle, zip, weights_only refusals)
-        first_line = str(err).strip().splitlines()[0] if str(err).strip() else ""
-        raise CheckpointError(f"torch.load(weights_only=True) failed: {type(err).__name__}: {first_line}") from None
+        obj = load_weights_file(path)
+    except WeightsFileError as err:
+        raise CheckpointError(err.reason) from None
     if not isinstance(obj, Mapping):
         raise CheckpointError(f"holds a {type(obj).__name__}, not a state dict")
     return obj

@@ -18,7 +18,6 @@ official forward:
 
 from __future__ import annotations
 
-import hashlib
 import os
 import re
 from collections.abc import Mapping
@@ -28,6 +27,8 @@ from pathlib import Path
 import torch
 from torch import Tensor
 
+from mvoformer.models.weights_file import WeightsFileError, load_weights_file
+from mvoformer.runtime.model_dir import sha256_file
 from mvoformer.models.mvoformer.config import MVOFormerConfig
 from mvoformer.models.mvoformer.layout import DINOV3_PREFIX, official_layout, semantic_block_prefixes
 from mvoformer.runtime.contract import Configuration
@@ -127,28 +128,11 @@ def _read(source) -> tuple[object, str | None, str]:
     path = Path(source)
     if not path.is_file():
         raise CheckpointError(f"checkpoint file not found: {path}")
-    digest = hashlib.sha256()
-    with path.open("rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            digest.update(chunk)
     try:
-        # Training scripts often store numpy scalars (best_result, epoch) beside the weights: allow
-        # those plain-number types and nothing else executable.
-        with torch.serialization.safe_globals(_numpy_scalar_globals()):
-            obj = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as error:  # torch raises several types for foreign or unsafe files
-        lines = [line.strip() for line in str(error).splitlines() if line.strip()] or [type(error).__name__]
-        reason = next((line for line in lines if "Unsupported global" in line), lines[0])
-        raise CheckpointError(f"{path}: not a loadable torch checkpoint ({reason})") from None
-    return obj, digest.hexdigest(), str(path)
-
-
-def _numpy_scalar_globals() -> list:
-    import numpy as np
-
-    core = getattr(np, "_core", None) or np.core  # numpy 2 renamed np.core
-    dtypes = [type(np.dtype(t)) for t in (np.float64, np.float32, np.int64, np.int32, np.bool_)]
-    return [core.multiarray.scalar, np.dtype, *dtypes]
+        obj = load_weights_file(path)
+    except WeightsFileError as error:
+        raise CheckpointError(str(error)) from None
+    return obj, sha256_file(path), str(path)
 
 
 def _state_dict(obj: object, source: str) -> dict[str, Tensor]:

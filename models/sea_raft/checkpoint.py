@@ -14,12 +14,12 @@ from pathlib import Path
 import torch
 from torch import Tensor
 
+from mvoformer.models.weights_file import WeightsFileError, load_weights_file
 from mvoformer.models.sampling import Sampler
 
 from .config import TRUNK_BLOCKS, SeaRAFTConfig, Variant, parse_variant
 from .layout import alias_pairs, model_layout, official_layout
 from .raft import SeaRAFT
-from mvoformer.models.safetensors_io import SafetensorsError, read_safetensors
 
 PREFIX = "module."  # DistributedDataParallel's
 MARKERS = ("fnet.conv1.weight", "cnet.conv1.weight", "update_block.encoder.convc1.weight")
@@ -145,17 +145,10 @@ def read_state_dict(path: str | Path) -> dict[str, Tensor]:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"Sea-RAFT checkpoint {path} does not exist")
-    if path.suffix == ".safetensors":
-        try:
-            obj: object = read_safetensors(path)[0]
-        except SafetensorsError as e:
-            raise CheckpointError(str(e)) from None
-    else:
-        try:
-            obj = torch.load(path, map_location="cpu", weights_only=True)
-        except Exception as e:  # pickle, zip and torch errors alike: the file is not a weights-only checkpoint
-            reason = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-            raise CheckpointError(f"{path.name} is not a PyTorch checkpoint loadable with weights_only=True: {reason}") from None
+    try:
+        obj = load_weights_file(path)
+    except WeightsFileError as e:
+        raise CheckpointError(f"{path.name}: {e.reason}") from None
     if isinstance(obj, Mapping) and not is_sea_raft(strip_prefix(obj)):
         inner = next((obj[k] for k in WRAPPERS if isinstance(obj.get(k), Mapping)), None)
         if inner is not None and is_sea_raft(strip_prefix(inner)):

@@ -38,6 +38,7 @@ from typing import Any
 import torch
 from torch import Tensor
 
+from mvoformer.models.weights_file import WeightsFileError, load_weights_file
 from mvoformer.export.checkpoint_format import ConfigError, config_from_checkpoint, config_to_dict
 from mvoformer.models.mvoformer.config import MVOFormerConfig
 
@@ -72,10 +73,9 @@ def load_checkpoint(path: str | os.PathLike) -> dict[str, Any]:
     if not path.is_file():
         raise TrainingCheckpointError(f"{path}: no such checkpoint file")
     try:
-        obj = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as error:  # torch raises several types for foreign or corrupt files
-        first = next((ln.strip() for ln in str(error).splitlines() if ln.strip()), type(error).__name__)
-        raise TrainingCheckpointError(f"{path}: not a loadable torch checkpoint ({first})") from None
+        obj = load_weights_file(path)
+    except WeightsFileError as error:
+        raise TrainingCheckpointError(str(error)) from None
     if not isinstance(obj, Mapping) or obj.get("format") != FORMAT:
         hint = ("an official MVOFormer checkpoint: use it as init_from, or load it with "
                 "mvoformer.models.mvoformer.load_mvoformer_state") if isinstance(obj, Mapping) and (

@@ -10,9 +10,9 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-import torch
 from torch import Tensor
 
+from mvoformer.models.weights_file import WeightsFileError, load_weights_file
 from mvoformer.models.mvoformer import CheckpointError, PoseNetwork, load_mvoformer_state
 from mvoformer.models.training.checkpoint import TrainingCheckpointError, read_training_checkpoint
 
@@ -69,9 +69,9 @@ def load_resnet_weights(network: PoseNetwork, path: str | Path) -> int:
     if not path.is_file():
         raise ValueError(f"resnet_weights: no such file '{path}'")
     try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as error:  # torch raises several types for foreign files
-        raise ValueError(f"resnet_weights {path}: not a loadable torch file ({type(error).__name__})") from None
+        state = load_weights_file(path)
+    except WeightsFileError as error:
+        raise ValueError(f"resnet_weights {path}: {error.reason}") from None
     if not isinstance(state, dict) or not all(isinstance(v, Tensor) for v in state.values()):
         raise ValueError(f"resnet_weights {path}: expected a plain state dict of a torchvision ResNet")
     state = {k.removeprefix("module."): v for k, v in state.items()}

@@ -173,11 +173,11 @@ def test_unreadable_files_are_named(tmp_path):
     with pytest.raises(CheckpointError, match="absent.pth: no such file"):
         load_dinov3(tmp_path / "absent.pth")
     (tmp_path / "junk.pth").write_bytes(b"not a zip file at all")
-    with pytest.raises(CheckpointError, match=r"junk.pth: torch.load\(weights_only=True\) failed"):
+    with pytest.raises(CheckpointError, match=r"junk.pth: not a readable checkpoint"):
         load_dinov3(tmp_path / "junk.pth")
     torch.save([torch.zeros(1)], tmp_path / "list.pth")
     with pytest.raises(CheckpointError, match="list.pth: holds a list, not a state dict"):
         load_dinov3(tmp_path / "list.pth")
     (tmp_path / "short.safetensors").write_bytes(b"\x01")
-    with pytest.raises(CheckpointError, match="short.safetensors: not a safetensors file"):
+    with pytest.raises(CheckpointError, match="short.safetensors: not a readable checkpoint \\(not a safetensors file"):
         load_dinov3(tmp_path / "short.safetensors")

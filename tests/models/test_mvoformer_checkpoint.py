@@ -171,8 +171,8 @@ def test_bad_files(tmp_path):
     one_line_error(tmp_path / "absent.pth", "not found")
     junk = tmp_path / "junk.pth"
     junk.write_bytes(b"not a checkpoint")
-    one_line_error(junk, "junk.pth: not a loadable torch checkpoint")
+    one_line_error(junk, "junk.pth: not a readable checkpoint")
     unsafe = tmp_path / "unsafe.pth"
     torch.save({"model_state": {"x": torch.zeros(1)}, "extra": Path("x")}, unsafe)  # a class weights_only refuses
-    one_line_error(unsafe, "unsafe.pth: not a loadable torch checkpoint .*Unsupported global")
+    one_line_error(unsafe, "unsafe.pth: not a readable checkpoint .*Unsupported global")
     one_line_error([1, 2], "expected a state dict")

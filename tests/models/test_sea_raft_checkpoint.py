@@ -164,11 +164,11 @@ def test_foreign_files_say_what_they_look_like(tmp_path):
         load_sea_raft(dino)
     junk = tmp_path / "junk.pth"
     junk.write_bytes(b"not a checkpoint at all")
-    with pytest.raises(CheckpointError, match="junk.pth is not a PyTorch checkpoint"):
+    with pytest.raises(CheckpointError, match="junk.pth: not a readable checkpoint"):
         load_sea_raft(junk)
     bad = tmp_path / "bad.safetensors"
     bad.write_bytes(b"\x08\x00\x00\x00\x00\x00\x00\x00{broken}")
-    with pytest.raises(CheckpointError, match="bad.safetensors: safetensors header is not JSON"):
+    with pytest.raises(CheckpointError, match="bad.safetensors: not a readable checkpoint \\(safetensors header is not JSON"):
         load_sea_raft(bad)
     with pytest.raises(FileNotFoundError, match="absent.pth"):
         load_sea_raft(tmp_path / "absent.pth")

@@ -38,7 +38,8 @@ def run(
     input: str = typer.Argument(..., help="Video file, image folder or glob ('frames/*.png'); a dataset folder "
                                 "with --dataset."),
     intrinsics: Optional[str] = typer.Option(
-        None, "--intrinsics", help="fx,fy,cx,cy in pixels of the input frames (optional with --dataset)."),
+        None, "--intrinsics", help="fx,fy,cx,cy in pixels of the input frames, or a calibration file "
+        "'fx fy cx cy [k1 k2 p1 p2 [k3]]' (optional with --dataset)."),
     model: Optional[Path] = typer.Option(None, "--model", help="Model directory from mvo-export "
                                          "(default: the bundled model)."),
     dataset: Optional[DatasetKind] = typer.Option(

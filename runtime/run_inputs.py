@@ -63,15 +63,25 @@ def frame_rate(frames: FrameSource) -> float:
     return frames.fps or frames.video_fps or DEFAULT_VIDEO_FPS
 
 
-def parse_intrinsics(text: str | None) -> Intrinsics | None:
-    """'fx,fy,cx,cy' -> Intrinsics; the focal lengths checked here, the principal point against the first
-    frame's size (`check_intrinsics`) once it is decoded."""
+def parse_intrinsics(text: str | None) -> tuple[Intrinsics | None, tuple[float, ...] | None]:
+    """'fx,fy,cx,cy', or a calibration file holding ``fx fy cx cy [k1 k2 p1 p2 [k3]]`` on its first line
+    that is not a ``#`` comment (the DPVO / DROID-SLAM format) -> (Intrinsics, the file's distortion or None).
+
+    The focal lengths are checked here, the principal point against the first frame's size
+    (`check_intrinsics`) once it is decoded."""
     if text is None:
-        return None
-    k = Intrinsics(*parse_numbers(text, "--intrinsics", (4,)))
+        return None, None
+    path = Path(text)
+    if path.is_file():
+        lines = [ln.strip() for ln in path.read_text(errors="replace").splitlines()]
+        line = next((ln for ln in lines if ln and not ln.startswith("#")), "")
+        values = parse_numbers(line, f"--intrinsics file {path}", (4, 8, 9))
+        k, dist = Intrinsics(*values[:4]), (tuple(values[4:]) or None)
+    else:
+        k, dist = Intrinsics(*parse_numbers(text, "--intrinsics", (4,))), None
     if k.fx <= 0 or k.fy <= 0:
         raise InputError(f"intrinsics: focal lengths must be positive, got fx={k.fx:g}, fy={k.fy:g}")
-    return k
+    return k, dist
 
 
 def parse_distortion(text: str | None) -> tuple[float, ...] | None:
@@ -109,7 +119,11 @@ def open_input(source: str, dataset: str | None = None, intrinsics: str | None =
     `TrajectoryFormatError` on bad input. With ``dataset``, the dataset's intrinsics, distortion,
     timestamps and ground truth are used unless given explicitly (``gt`` is then read as that
     dataset's ground-truth file)."""
-    k, dist = parse_intrinsics(intrinsics), parse_distortion(distortion)
+    (k, file_dist), dist = parse_intrinsics(intrinsics), parse_distortion(distortion)
+    if file_dist is not None:
+        if dist is not None:
+            raise InputError(f"--distortion is given and the calibration file {intrinsics} holds distortion too")
+        dist = file_dist
     if fps is not None and not fps > 0:
         raise InputError(f"--fps must be positive, got {fps:g}")
     if dataset is not None:

@@ -177,3 +177,31 @@ def test_ground_truth_without_timestamps_takes_the_frame_clock(tmp_path):
     src = open_input(str(folder), intrinsics="4,4,4,4", gt=str(tmp_path / "gt.txt"))
     np.testing.assert_array_equal(src.ground_truth.timestamps, [1000.0, 1002.0, 1004.0, 1006.0])
     np.testing.assert_array_equal(src.planned_timestamps(), [1000.0, 1002.0, 1004.0, 1006.0])
+
+
+def test_calibration_file_gives_intrinsics_and_distortion(tmp_path):
+    from mvoformer.runtime.run_inputs import parse_intrinsics
+
+    calib = tmp_path / "calib.txt"
+    calib.write_text("# fx fy cx cy k1 k2 p1 p2\n458.654 457.296 367.215 248.375 -0.28 0.07 0.0002 0.00002\n")
+    k, dist = parse_intrinsics(str(calib))
+    assert k.as_tuple() == (458.654, 457.296, 367.215, 248.375)
+    assert dist == (-0.28, 0.07, 0.0002, 0.00002)
+    calib.write_text("320 320 160 120\n")
+    assert parse_intrinsics(str(calib)) == (parse_intrinsics("320,320,160,120")[0], None)
+    calib.write_text("320 320 160\n")
+    with pytest.raises(InputError, match="calib.txt needs 4 or 8 or 9"):
+        parse_intrinsics(str(calib))
+
+
+def test_calibration_file_distortion_conflicts_with_option(tmp_path):
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    for i in range(3):
+        cv2.imwrite(str(frames / f"{i:06d}.png"), np.full((40, 60), 10 * i, np.uint8))
+    calib = tmp_path / "calib.txt"
+    calib.write_text("50 50 30 20 0.1 0.0 0.0 0.0\n")
+    src = open_input(str(frames), intrinsics=str(calib))
+    assert src.distortion == (0.1, 0.0, 0.0, 0.0)
+    with pytest.raises(InputError, match="holds distortion too"):
+        open_input(str(frames), intrinsics=str(calib), distortion="0,0,0,0")

@@ -24,7 +24,7 @@ from .sequence import SequenceSpec, iter_frames, plan_sequence
 from .writer import NED_HEADER, write_intrinsics, write_pose_file
 
 TUM_HEADER = ("timestamp tx ty tz qx qy qz qw; camera-to-world, camera convention (x right, y down, z forward), "
-              "world y down; timestamp = frame index / fps")
+              "world y down; timestamp = frame index / fps\nconvention: camera")
 
 
 def count_video_frames(path: Path) -> int:

@@ -48,7 +48,7 @@ from .camera import Intrinsics, MotionKind
 from .sequence import SequencePlan, SequenceSpec, iter_frames, plan_sequence
 
 NED_HEADER = ("camera-to-world poses, TartanAir NED camera frame (x forward, y right, z down), world NED; "
-              "tx ty tz qx qy qz qw")
+              "tx ty tz qx qy qz qw\nconvention: ned")
 
 
 def sequence_name(index: int, kind: MotionKind) -> str:

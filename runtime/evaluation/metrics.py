@@ -38,8 +38,17 @@ def position_errors(est_poses: np.ndarray, gt_poses: np.ndarray) -> np.ndarray:
 
 
 def rotation_errors_deg(est_poses: np.ndarray, gt_poses: np.ndarray) -> np.ndarray:
-    """APE rotation angle: (N,) degrees of ``R_gt^T R_est``."""
-    rel = np.transpose(gt_poses[:, :3, :3], (0, 2, 1)) @ est_poses[:, :3, :3]
+    """Orientation error: (N,) degrees of ``R_gt^T Q R_est``, Q the constant rotation that best maps the
+    estimated orientations onto the ground truth's (chordal mean: Q = polar part of sum R_gt R_est^T).
+
+    The position alignment alone leaves the roll about a straight path's axis undetermined, so evo's
+    APE rotation after it can read 100+ degrees for a good estimate; aligning the orientations themselves
+    is well posed for any path. Q is the identity where the position alignment already fixed them.
+    """
+    r_est, r_gt = est_poses[:, :3, :3], gt_poses[:, :3, :3]
+    u, _, vt = np.linalg.svd(np.einsum("nij,nkj->ik", r_gt, r_est))
+    q = u @ np.diag([1.0, 1.0, np.linalg.det(u @ vt)]) @ vt
+    rel = np.transpose(r_gt, (0, 2, 1)) @ (q[None] @ r_est)
     return rotation_angles_deg(rel)
 
 

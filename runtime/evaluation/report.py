@@ -6,7 +6,7 @@ from mvoformer.runtime.evaluation.statistics import STATISTICS
 
 
 def _row(label: str, stats: dict) -> str:
-    return f"{label:<16}" + "".join(f"{stats[k]:>12.6f}" for k in STATISTICS)
+    return f"{label:<16}" + "".join(f" {stats[k]:>13.6f}" for k in STATISTICS)
 
 
 def format_table(summary: dict, est_name: str = "estimate", gt_name: str = "ground truth") -> str:
@@ -24,7 +24,7 @@ def format_table(summary: dict, est_name: str = "estimate", gt_name: str = "grou
         f"matched:       {s['matched']} pose pairs ({how})",
         f"alignment:     {align['method']}{scale}" + (", per-frame GT scale (TartanVO)" if s["tartanvo_scale"] else ""),
         "",
-        f"{'':<16}" + "".join(f"{k:>12}" for k in STATISTICS),
+        f"{'':<16}" + "".join(f" {k:>13}" for k in STATISTICS),
         _row("ATE (m)", s["ate"]),
         _row("rotation (deg)", s["rotation_deg"]),
     ]

@@ -252,3 +252,21 @@ def test_sim3_removes_a_global_scale_error_from_t_rel():
     sim3 = evaluate(gt.with_poses(est), gt, align="sim3")["kitti"]
     assert se3["t_rel_percent"] > 10.0 and sim3["t_rel_percent"] < 1e-6
     assert se3["r_rel_deg_per_100m"] == pytest.approx(sim3["r_rel_deg_per_100m"], abs=1e-9)
+
+
+def test_rotation_error_is_well_posed_on_a_straight_path():
+    """A straight drive leaves the roll about its axis to the position alignment's whim; the orientation
+    error aligns the orientations themselves, so a constant roll offset of the estimate reads zero."""
+    from mvoformer.runtime import geometry as G
+    from mvoformer.runtime.evaluation.metrics import rotation_errors_deg
+
+    n = 30
+    gt = G.se3(np.repeat(np.eye(3)[None], n, 0), np.stack([np.zeros(n), np.zeros(n), np.arange(n, dtype=float)], 1))
+    roll = G.rotvec_to_matrix(np.array([[0.0, 0.0, 2.0]]))[0]  # 115 deg about the path axis
+    est = gt.copy()
+    est[:, :3, :3] = roll @ est[:, :3, :3]
+    np.testing.assert_allclose(rotation_errors_deg(est, gt), 0.0, atol=1e-6)
+    wobble = est.copy()
+    wobble[5, :3, :3] = wobble[5, :3, :3] @ G.rotvec_to_matrix(np.array([[0.0, np.radians(3.0), 0.0]]))[0]
+    errors = rotation_errors_deg(wobble, gt)
+    assert errors[5] == pytest.approx(3.0, abs=0.2) and np.median(errors) < 0.2

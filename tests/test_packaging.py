@@ -40,11 +40,8 @@ sys.meta_path.insert(0, Block())
 import mvoformer.runtime as rt
 mods = [m.name for m in pkgutil.walk_packages(rt.__path__, 'mvoformer.runtime.')]
 for name in mods + ['mvoformer.cli.run', 'mvoformer.cli.eval']:
-    try:
-        importlib.import_module(name)
-    except ModuleNotFoundError as e:
-        if e.name not in ('mvoformer.cli.run', 'mvoformer.cli.eval'):
-            raise
+    importlib.import_module(name)
+assert len(mods) > 20, mods
 print(len(mods))
 """
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)

@@ -38,6 +38,10 @@ def _duration(seconds: float) -> str:
 class Progress:
     """``update(frames)`` after each frame; ``clear()`` before printing anything else; ``close()`` at the end.
 
+    Written here rather than with typer.progressbar (click's): a warning mid-run (a corrupt frame) must
+    clear the line and have it redrawn, and when stderr is not a terminal (nohup, CI logs) click prints
+    only the label, where a run of hours needs a line every ``interval`` seconds.
+
     total: frames expected (None or 0 when unknown: a video without a frame count); stream: None means
     ``sys.stderr`` as it is at each write (so a test runner's capture is honoured).
     """

@@ -3,7 +3,6 @@ safetensors), their sha256 for the manifest, and the one error type of the expor
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -34,12 +33,6 @@ def read_checkpoint(path: str | Path, option: str) -> tuple[object, CheckpointFi
     except WeightsFileError as error:
         raise SourceError(f"{option} {path}: {error.reason}") from None
     return obj, CheckpointFile(option, path, sha256_file(path))
-
-
-def strip_module(state: Mapping[str, object]) -> dict[str, object]:
-    if state and all(isinstance(k, str) and k.startswith("module.") for k in state):
-        return {k[len("module."):]: v for k, v in state.items()}
-    return dict(state)
 
 
 def listing(keys: list[str], limit: int = 4) -> str:

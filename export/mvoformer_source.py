@@ -12,12 +12,13 @@ from pathlib import Path
 from torch import Tensor
 
 from mvoformer.export import checkpoint_format as fmt
-from mvoformer.export.files import CheckpointFile, SourceError, listing, read_checkpoint, strip_module
+from mvoformer.export.files import CheckpointFile, SourceError, listing, read_checkpoint
 from mvoformer.models.dinov3 import DINOv3Config
 from mvoformer.models.mvoformer import MVOFormerConfig, PoseNetwork, load_mvoformer_state
 from mvoformer.models.mvoformer.checkpoint import CheckpointError as MVOCheckpointError
 from mvoformer.models.mvoformer.layout import DINOV3_PREFIX
 from mvoformer.models.sampling import Sampler
+from mvoformer.models.weights_file import strip_module_prefix
 from mvoformer.runtime.contract import Configuration, FlowSource
 from mvoformer.runtime.dis_flow import DISParams
 
@@ -61,7 +62,7 @@ def _detect_configuration(obj: Mapping, dinov3_given: bool, label: str) -> Confi
     """Full if the file holds DINOv3 weights or --dinov3 is given; None (flow-only, or not an MVOFormer file:
     the loader says which) otherwise. A full model's motion-semantic block without DINOv3 weights is refused."""
     inner = obj.get(fmt.STATE_KEY, obj)
-    state = strip_module(inner) if isinstance(inner, Mapping) else {}
+    state = strip_module_prefix(inner) if isinstance(inner, Mapping) else {}
     if state.get("query_embed.weight") is None:
         return None
     has_dino = any(str(k).startswith(DINOV3_PREFIX) for k in state)
@@ -117,7 +118,7 @@ def _load_training_checkpoint(obj: Mapping, config: MVOFormerConfig, asked: Conf
     state = obj.get(fmt.STATE_KEY)
     if not isinstance(state, Mapping):
         raise SourceError(f"{label}: a training checkpoint with a config but no '{fmt.STATE_KEY}' state dict")
-    state = strip_module(state)
+    state = strip_module_prefix(state)
     dino_state = {k[len(DINOV3_PREFIX):]: v for k, v in state.items() if k.startswith(DINOV3_PREFIX)} or None
     if dino_state is None and isinstance(obj.get(fmt.DINOV3_STATE_KEY), Mapping):
         dino_state = dict(obj[fmt.DINOV3_STATE_KEY])

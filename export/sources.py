@@ -20,8 +20,6 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from torch import Tensor
-
 from mvoformer.export import checkpoint_format as fmt
 from mvoformer.export.files import CheckpointFile, SourceError, read_checkpoint, sha256_file
 from mvoformer.export.mvoformer_source import DecoderSource, load_decoder
@@ -30,8 +28,9 @@ from mvoformer.models.dinov3 import CheckpointError as DINOv3CheckpointError
 from mvoformer.models.dinov3 import DINOv3Config, SemanticTokens, load_dinov3
 from mvoformer.models.mvoformer import MVOFormerConfig, PoseNetwork
 from mvoformer.models.sampling import Sampler
-from mvoformer.models.sea_raft.checkpoint import WRAPPERS, describe, is_sea_raft, strip_prefix
+from mvoformer.models.sea_raft.checkpoint import describe, unwrap_state_dict
 from mvoformer.models.sea_raft.config import TRUNK_BLOCKS
+from mvoformer.models.weights_file import strip_module_prefix
 from mvoformer.runtime.contract import Configuration, FlowSource
 from mvoformer.runtime.dis_flow import PRESETS as DIS_PRESETS
 from mvoformer.runtime.dis_flow import DISParams
@@ -79,12 +78,14 @@ def load_flow_model(path: str | Path, variant: str | None = None) -> tuple[raft.
         asked = None if variant is None else raft.parse_variant(variant)
         if isinstance(obj, Mapping) and fmt.CONFIG_KEY in obj and isinstance(obj.get(fmt.STATE_DICT_KEY), Mapping):
             config = fmt.dataclass_from_dict(raft.SeaRAFTConfig, obj[fmt.CONFIG_KEY], label)
-            state = strip_prefix(obj[fmt.STATE_DICT_KEY])
+            state = strip_module_prefix(obj[fmt.STATE_DICT_KEY])
             if asked is not None and config != raft.SeaRAFTConfig.for_variant(asked):
                 raise SourceError(f"{label}: holds a Sea-RAFT of its own config ({_variant_of(config)}), "
                                   f"--sea-raft-variant {asked.value} was asked")
         else:
-            state = _sea_raft_state(obj, label)
+            state = unwrap_state_dict(obj)
+            if state is None:
+                raise SourceError(f"{label}: not a Sea-RAFT checkpoint: it looks like {describe(obj)}")
             found = raft.detect_variant(state)
             if asked is not None and TRUNK_BLOCKS[asked] != TRUNK_BLOCKS[found]:
                 hint = " (L runs M weights for 12 iterations)" if asked is raft.Variant.L else ""
@@ -98,16 +99,6 @@ def load_flow_model(path: str | Path, variant: str | None = None) -> tuple[raft.
             raise
         raise SourceError(f"{label}: {error}") from None
     return model.eval(), _variant_of(config), file
-
-
-def _sea_raft_state(obj: object, label: str) -> dict[str, Tensor]:
-    if isinstance(obj, Mapping) and not is_sea_raft(strip_prefix(obj)):
-        inner = next((obj[k] for k in WRAPPERS if isinstance(obj.get(k), Mapping)), None)
-        if inner is not None and is_sea_raft(strip_prefix(inner)):
-            obj = inner
-    if not isinstance(obj, Mapping) or not is_sea_raft(strip_prefix(obj)):
-        raise SourceError(f"{label}: not a Sea-RAFT checkpoint: it looks like {describe(obj)}")
-    return strip_prefix(obj)
 
 
 # ---- DINOv3 ------------------------------------------------------------------------------------------

@@ -4,16 +4,25 @@
 unpickling code), with numpy scalars allowed because training scripts often store ``best_result`` or
 ``epoch`` as numpy numbers beside the weights. Failures are one ``WeightsFileError`` whose ``reason``
 is a short line, so each loader can name the file and its role in its own message.
+
+Also what every loader does with the object next: ``strip_module_prefix`` (a DDP-wrapped save) and
+``describe_weights`` (which other model's weights a wrong file holds, for the loader's error message).
 """
 
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from pathlib import Path
 
 import torch
+from torch import Tensor
 
 from mvoformer.models.safetensors_io import SafetensorsError, read_safetensors
+
+
+MODULE_PREFIX = "module."  # (Distributed)DataParallel's
+WRAPPERS = ("model_state", "state_dict")  # keys of training-checkpoint dicts that hold the state dict
 
 
 class WeightsFileError(ValueError):
@@ -56,3 +65,62 @@ def load_weights_file(path: str | os.PathLike) -> object:
             return torch.load(path, map_location="cpu", weights_only=True)
     except Exception as error:  # pickle, zip and weights_only refusals alike: the file is not ours to read
         raise WeightsFileError(path, f"not a readable checkpoint ({_first_line(error)})") from None
+
+
+def strip_module_prefix(state: Mapping[str, object]) -> dict[str, object]:
+    """``state`` without the ``module.`` prefix when every key carries it (a DDP-wrapped save); else a copy."""
+    if state and all(isinstance(k, str) and k.startswith(MODULE_PREFIX) for k in state):
+        return {k[len(MODULE_PREFIX):]: v for k, v in state.items()}
+    return dict(state)
+
+
+def _listing(keys: list[str], limit: int) -> str:
+    return ", ".join(keys[:limit]) + (f" (+{len(keys) - limit} more)" if len(keys) > limit else "")
+
+
+def describe_weights(obj: object, wanted: str) -> str:
+    """What a loaded object that is not ``wanted`` (e.g. "a DINOv3 ViT") looks like, in a few words.
+
+    For messages "... it looks like <this>": a non-dict, an optimizer state, a training-checkpoint dict
+    (and what its state dict looks like), or the state dict of one of the models users mix up (MVOFormer,
+    this project's PoseNetwork, Sea-RAFT, DINOv3 in Meta's or HF's layout, other ViTs, ConvNeXt,
+    torchvision ResNet); otherwise its first keys. Each loader asks only after its own check failed.
+    """
+    if not isinstance(obj, Mapping):
+        return f"a {type(obj).__name__}, not a state dict"
+    keys = [str(k) for k in obj]
+    if not keys:
+        return "an empty state dict"
+    if {"state", "param_groups"} <= set(keys):
+        return "an optimizer state dict"
+    inner = next((obj[k] for k in WRAPPERS if isinstance(obj.get(k), Mapping)), None)
+    if inner is not None:
+        inside = describe_weights(inner, wanted)
+        return f"a training checkpoint dict (keys: {_listing(keys, 6)}); its state dict is {inside}"
+    non_tensors = [k for k, v in zip(keys, obj.values()) if not isinstance(v, Tensor)]
+    if non_tensors:
+        return f"a dict with non-tensor entries ({_listing(non_tensors, 4)}), not a state dict"
+    keys = [str(k) for k in strip_module_prefix(obj)]
+
+    def has(*prefixes: str) -> bool:
+        return any(k.startswith(prefixes) for k in keys)
+
+    if has("resnet.", "decoder.layers.", "head.heads."):
+        return "a PoseNetwork state dict in this project's own names (use PoseNetwork.load_state_dict)"
+    if has("fp_transformer.", "backbone.0.body.", "query_embed."):
+        if has("dinov3.dinov3."):
+            return "an MVOFormer checkpoint with DINOv3 weights"
+        return "an MVOFormer checkpoint without DINOv3 weights (no dinov3.dinov3.* keys: the stage-1 flow-only model?)"
+    if has("fnet.", "cnet.", "update_block."):
+        return "a Sea-RAFT checkpoint (fnet/cnet/update_block keys)"
+    if "pos_embed" in keys and has("blocks."):
+        return "a ViT with a learned pos_embed (DINOv2 or timm style), not DINOv3's RoPE ViT"
+    if has("cls_token", "storage_tokens") or any(".attn.qkv." in k for k in keys):
+        return "a DINOv3 backbone state dict (cls_token, blocks.*.attn.qkv.* keys)"
+    if has("embeddings.cls_token", "embeddings.patch_embeddings.", "layer.0.attention."):
+        return "a Hugging Face DINOv3 state dict (embeddings.*, layer.*.attention.* keys)"
+    if has("downsample_layers.", "stages."):
+        return "a ConvNeXt backbone (downsample_layers/stages keys)"
+    if "conv1.weight" in keys and has("layer1."):
+        return "a torchvision ResNet state dict (conv1/layer1 keys)"
+    return f"{len(keys)} keys, none of {wanted} (first: {_listing(keys, 3)})"

@@ -19,11 +19,9 @@ from .config import PRESETS, DINOv3Config, preset
 from .hf_layout import from_hf, is_hf_layout
 from .layers import k_bias_mask
 from .layout import official_layout
-from mvoformer.models.weights_file import WeightsFileError, load_weights_file
+from mvoformer.models.mvoformer.layout import DINOV3_PREFIX
+from mvoformer.models.weights_file import WeightsFileError, describe_weights, load_weights_file, strip_module_prefix
 from .vit import DINOv3ViT
-
-MVOFORMER_PREFIX = "dinov3.dinov3."
-DATA_PARALLEL_PREFIX = "module."
 
 
 class CheckpointError(ValueError):
@@ -65,8 +63,8 @@ def extract_dinov3(mvoformer_state: Mapping[str, object]) -> dict[str, Tensor] |
     Accepts the whole ``MVOFormer.pth`` dict (``model_state`` inside) or its raw state dict, with or
     without the ``module.`` prefix.
     """
-    state = _strip(_model_state(mvoformer_state), DATA_PARALLEL_PREFIX)
-    nested = {k[len(MVOFORMER_PREFIX):]: v for k, v in state.items() if k.startswith(MVOFORMER_PREFIX)}
+    state = strip_module_prefix(_model_state(mvoformer_state))
+    nested = {k[len(DINOV3_PREFIX):]: v for k, v in state.items() if k.startswith(DINOV3_PREFIX)}
     return nested or None
 
 
@@ -123,32 +121,12 @@ def check_layout(state: Mapping[str, object], config: DINOv3Config) -> None:
 
 def describe(state: Mapping[str, object]) -> str:
     """What a non-DINOv3 state dict looks like, in a few words."""
-    keys = list(state)
-    if not keys:
-        return "an empty state dict"
-    non_tensors = [k for k in keys if not isinstance(state[k], Tensor)]
-    if non_tensors:
-        return f"a dict with non-tensor entries ({_listing(non_tensors)}), not a state dict"
-
-    def has(*prefixes: str) -> bool:
-        return any(k.startswith(prefixes) for k in keys)
-
-    if has("fp_transformer.", "backbone.0.body.", "query_embed."):
-        return "an MVOFormer checkpoint without DINOv3 weights (no dinov3.dinov3.* keys: the stage-1 flow-only model?)"
-    if has("fnet.", "cnet.", "update_block."):
-        return "a Sea-RAFT checkpoint (fnet/cnet/update_block keys)"
-    if "pos_embed" in state and has("blocks."):
-        return "a ViT with a learned pos_embed (DINOv2 or timm style), not DINOv3's RoPE ViT"
-    if has("downsample_layers.", "stages."):
-        return "a ConvNeXt backbone (downsample_layers/stages keys), not a DINOv3 ViT"
-    if "conv1.weight" in state and has("layer1."):
-        return "a torchvision ResNet (conv1/layer1 keys)"
-    return f"{len(keys)} keys, none of a DINOv3 ViT (first: {_listing(keys, 3)})"
+    return describe_weights(state, "a DINOv3 ViT")
 
 
 def _normalise(state_dict: Mapping[str, object], config: DINOv3Config | None) -> dict[str, Tensor]:
     """Strip ``module.``, convert the HF layout; raise if the result does not look like a DINOv3 ViT."""
-    state = _strip(dict(state_dict), DATA_PARALLEL_PREFIX)
+    state = strip_module_prefix(state_dict)
     if state and all(isinstance(v, Tensor) for v in state.values()) and is_hf_layout(state):
         head = {} if config is None else {"head_dim": config.head_dim, "rope_base": config.rope_base}
         state = from_hf(state, **head)
@@ -170,12 +148,6 @@ def _model_state(state: Mapping[str, object]) -> Mapping[str, object]:
     """The ``model_state`` of an MVOFormer training checkpoint dict, else the mapping itself."""
     inner = state.get("model_state") if isinstance(state, Mapping) else None
     return inner if isinstance(inner, Mapping) else state
-
-
-def _strip(state: Mapping[str, object], prefix: str) -> dict[str, object]:
-    if state and all(k.startswith(prefix) for k in state):
-        return {k[len(prefix):]: v for k, v in state.items()}
-    return dict(state)
 
 
 def _shape(value: object) -> tuple[int, ...] | str:

@@ -27,7 +27,7 @@ from pathlib import Path
 import torch
 from torch import Tensor
 
-from mvoformer.models.weights_file import WeightsFileError, load_weights_file
+from mvoformer.models.weights_file import WeightsFileError, describe_weights, load_weights_file, strip_module_prefix
 from mvoformer.runtime.model_dir import sha256_file
 from mvoformer.models.mvoformer.config import MVOFormerConfig
 from mvoformer.models.mvoformer.layout import DINOV3_PREFIX, official_layout, semantic_block_prefixes
@@ -103,25 +103,6 @@ def _names(keys, limit: int = 5) -> str:
     return ", ".join(keys[:limit]) + more
 
 
-def _looks_like(state: Mapping[str, object]) -> str:
-    """What a state dict that is not MVOFormer's appears to be, for the error message."""
-    keys = [str(k) for k in state]
-    has = lambda *names: any(k.startswith(names) for k in keys)  # noqa: E731
-    if {"state", "param_groups"} <= set(keys):
-        return "an optimizer state dict"
-    if has("cls_token", "storage_tokens", "blocks.0.attn.qkv"):
-        return "a DINOv3 backbone state dict (load it with the DINOv3 loader)"
-    if has("embeddings.cls_token", "layer.0.attention"):
-        return "a Hugging Face DINOv3 state dict"
-    if has("fnet.") and has("cnet.", "update_block."):
-        return "a Sea-RAFT state dict"
-    if has("resnet.", "decoder.layers.", "head.heads."):
-        return "a PoseNetwork state dict in this project's own names (use PoseNetwork.load_state_dict)"
-    if has("conv1.weight", "layer1.0.") and has("fc."):
-        return "a torchvision ResNet state dict"
-    return f"an unknown state dict (first keys: {_names(keys[:3], 3)})"
-
-
 def _read(source) -> tuple[object, str | None, str]:
     if not isinstance(source, (str, os.PathLike)):
         return source, None, "<state dict>"
@@ -140,11 +121,10 @@ def _state_dict(obj: object, source: str) -> dict[str, Tensor]:
         obj = obj["model_state"]
     if not isinstance(obj, Mapping) or not obj:
         raise CheckpointError(f"{source}: expected a state dict or {{'model_state': ...}}, got {type(obj).__name__}")
-    state = dict(obj)
-    if all(isinstance(k, str) and k.startswith("module.") for k in state):
-        state = {k[len("module."):]: v for k, v in state.items()}
+    state = strip_module_prefix(obj)
     if "query_embed.weight" not in state or not any(str(k).startswith("fp_transformer.") for k in state):
-        raise CheckpointError(f"{source}: not an MVOFormer checkpoint: it looks like {_looks_like(state)}")
+        raise CheckpointError(f"{source}: not an MVOFormer checkpoint: it looks like "
+                              f"{describe_weights(state, 'an MVOFormer network')}")
     bad = [k for k, v in state.items() if not isinstance(v, Tensor)]
     if bad:
         raise CheckpointError(f"{source}: non-tensor entries in the state dict: {_names(bad)}")

@@ -14,16 +14,15 @@ from pathlib import Path
 import torch
 from torch import Tensor
 
-from mvoformer.models.weights_file import WeightsFileError, load_weights_file
 from mvoformer.models.sampling import Sampler
+from mvoformer.models.weights_file import (WRAPPERS, WeightsFileError, describe_weights, load_weights_file,
+                                           strip_module_prefix)
 
 from .config import TRUNK_BLOCKS, SeaRAFTConfig, Variant, parse_variant
 from .layout import alias_pairs, model_layout, official_layout
 from .raft import SeaRAFT
 
-PREFIX = "module."  # DistributedDataParallel's
 MARKERS = ("fnet.conv1.weight", "cnet.conv1.weight", "update_block.encoder.convc1.weight")
-WRAPPERS = ("model_state", "state_dict")  # training-checkpoint dicts holding a state dict
 SHOWN = 6  # keys named in one error line
 
 
@@ -36,27 +35,9 @@ def _names(keys: list[str]) -> str:
     return shown + (f" (+{len(keys) - SHOWN} more)" if len(keys) > SHOWN else "")
 
 
-def strip_prefix(state_dict: Mapping[str, object]) -> dict[str, object]:
-    """Drop a ``module.`` prefix carried by every key (a DDP-wrapped save); otherwise unchanged."""
-    if state_dict and all(k.startswith(PREFIX) for k in state_dict):
-        return {k[len(PREFIX) :]: v for k, v in state_dict.items()}
-    return dict(state_dict)
-
-
 def describe(obj: object) -> str:
     """What a loaded object that is not a Sea-RAFT state dict looks like, for error messages."""
-    if not isinstance(obj, Mapping):
-        return f"a {type(obj).__name__}, not a state dict"
-    keys = [str(k) for k in obj]
-    if any(k in obj for k in WRAPPERS) or "epoch" in obj:
-        inner = next((obj[k] for k in WRAPPERS if isinstance(obj.get(k), Mapping)), None)
-        inside = f"; its state dict is {describe(inner)}" if inner is not None else ""
-        return f"a training checkpoint dict (keys: {_names(keys)}){inside}"
-    if any("fp_transformer." in k or "backbone.0.body." in k for k in keys):
-        return "an MVOFormer state dict (fp_transformer.*, backbone.0.body.* keys)"
-    if any(k.endswith(("cls_token", "storage_tokens")) or ".attn.qkv." in k for k in keys):
-        return "a DINOv3 / ViT backbone state dict (cls_token, blocks.*.attn.qkv.* keys)"
-    return f"a state dict without Sea-RAFT keys (first keys: {_names(keys)})"
+    return describe_weights(obj, "a Sea-RAFT network")
 
 
 def is_sea_raft(state_dict: Mapping[str, object]) -> bool:
@@ -74,9 +55,22 @@ def trunk_depths(state_dict: Mapping[str, object]) -> tuple[int, int, int]:
     return tuple(depths)
 
 
+def unwrap_state_dict(obj: object) -> dict[str, object] | None:
+    """The Sea-RAFT state dict in a loaded object, ``module.`` stripped: the object itself or the state dict
+    of a training-checkpoint dict (``model_state`` / ``state_dict``); None if neither holds Sea-RAFT keys."""
+    if not isinstance(obj, Mapping):
+        return None
+    inner = next((obj[k] for k in WRAPPERS if isinstance(obj.get(k), Mapping)), {})
+    for candidate in (obj, inner):
+        state = strip_module_prefix(candidate)
+        if is_sea_raft(state):
+            return state
+    return None
+
+
 def detect_variant(state_dict: Mapping[str, object]) -> Variant:
     """S or M from the trunk depths (L has M's weights, so it is never detected)."""
-    depths = trunk_depths(strip_prefix(state_dict))
+    depths = trunk_depths(strip_module_prefix(state_dict))
     for variant in (Variant.S, Variant.M):
         if depths == TRUNK_BLOCKS[variant]:
             return variant
@@ -93,7 +87,7 @@ def remap_sea_raft(state_dict: Mapping[str, object], config: SeaRAFTConfig | Non
     ``config`` defaults to the released config of the detected variant. Raises CheckpointError naming
     the keys on anything missing, unexpected, mis-shaped or of the wrong dtype.
     """
-    sd = strip_prefix(state_dict)
+    sd = strip_module_prefix(state_dict)
     if not is_sea_raft(sd):
         raise CheckpointError(f"not a Sea-RAFT state dict: it looks like {describe(sd)}")
     config = config if config is not None else SeaRAFTConfig.for_variant(detect_variant(sd))
@@ -149,13 +143,10 @@ def read_state_dict(path: str | Path) -> dict[str, Tensor]:
         obj = load_weights_file(path)
     except WeightsFileError as e:
         raise CheckpointError(f"{path.name}: {e.reason}") from None
-    if isinstance(obj, Mapping) and not is_sea_raft(strip_prefix(obj)):
-        inner = next((obj[k] for k in WRAPPERS if isinstance(obj.get(k), Mapping)), None)
-        if inner is not None and is_sea_raft(strip_prefix(inner)):
-            obj = inner
-    if not isinstance(obj, Mapping) or not is_sea_raft(strip_prefix(obj)):
+    state = unwrap_state_dict(obj)
+    if state is None:
         raise CheckpointError(f"{path.name} is not a Sea-RAFT checkpoint: it looks like {describe(obj)}")
-    return strip_prefix(obj)
+    return state
 
 
 def load_sea_raft(

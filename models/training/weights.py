@@ -12,7 +12,7 @@ from pathlib import Path
 
 from torch import Tensor
 
-from mvoformer.models.weights_file import WeightsFileError, load_weights_file
+from mvoformer.models.weights_file import WeightsFileError, load_weights_file, strip_module_prefix
 from mvoformer.models.mvoformer import CheckpointError, PoseNetwork, load_mvoformer_state
 from mvoformer.models.training.checkpoint import TrainingCheckpointError, read_training_checkpoint
 
@@ -74,7 +74,7 @@ def load_resnet_weights(network: PoseNetwork, path: str | Path) -> int:
         raise ValueError(f"resnet_weights {path}: {error.reason}") from None
     if not isinstance(state, dict) or not all(isinstance(v, Tensor) for v in state.values()):
         raise ValueError(f"resnet_weights {path}: expected a plain state dict of a torchvision ResNet")
-    state = {k.removeprefix("module."): v for k, v in state.items()}
+    state = strip_module_prefix(state)
     state = {k: v for k, v in state.items()
              if not (k.startswith("fc.") or k.endswith("num_batches_tracked") or k == "conv1.weight")}
     own = {k.removeprefix("resnet."): v for k, v in network.state_dict().items()

@@ -102,6 +102,17 @@ def test_sea_raft_variant_is_checked_against_the_weights(sea_raft_s):
         load_flow_model(sea_raft_s, "X")
 
 
+def test_a_ddp_saved_sea_raft_in_a_training_dict_loads_the_same_weights(sea_raft_s, tmp_path):
+    released = torch.load(sea_raft_s, weights_only=True)
+    reference = load_flow_model(sea_raft_s)[0].state_dict()
+    wrapped = {"epoch": 3, "state_dict": {"module." + k: v for k, v in released.items()}}
+    torch.save(wrapped, tmp_path / "ddp.pth")
+    model, variant, _ = load_flow_model(tmp_path / "ddp.pth")
+    state = model.state_dict()
+    assert variant == "S" and state.keys() == reference.keys()
+    assert all(torch.equal(state[k], reference[k]) for k in state)
+
+
 def test_variant_l_runs_m_weights_for_12_iterations(tmp_path):
     path = tmp_path / "Tartan-C-T-TSKH-spring540x960-M.pth"
     torch.save(random_official_state_dict(SeaRAFTConfig.for_variant("M"), seed=0), path)

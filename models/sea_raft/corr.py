@@ -79,19 +79,24 @@ def lookup(pyramid: tuple[Tensor, ...], coords: Tensor, radius: int, sampler: Sa
     for i, corr in enumerate(pyramid):
         hi, wi = corr.shape[-2:]
         c = centre / 2**i
-        x = c[..., 0] + dx  # (B*h*w, k, k)
-        y = c[..., 1] + dy
-        # The official normalisation, kept op for op so grid_sample sees the same floats.
-        grid = torch.stack([2 * x / (wi - 1) - 1, 2 * y / (hi - 1) - 1], dim=-1)  # (B*h*w, k, k, 2)
         if Sampler(sampler) is Sampler.GRID:
-            sampled = bilinear_sample(corr, grid, align_corners=True, sampler=sampler)  # (B*h*w, 1, k, k)
+            grid = _official_grid(c[..., 0] + dx, c[..., 1] + dy, hi, wi)  # (B*h*w, k, k, 2)
+            sampled = bilinear_sample(corr, grid, align_corners=True, sampler=Sampler.GRID)  # (B*h*w, 1, k, k)
         else:
-            # The window's first tap, through the same normalisation round trip grid_sample makes.
-            x0 = unnormalize(grid[:, 0, 0, 0], wi, align_corners=True)
-            y0 = unnormalize(grid[:, 0, 0, 1], hi, align_corners=True)
+            # The window's first tap (offsets -r, -r) only, through the round trip grid_sample makes: the
+            # same floats as its grid entry [0, 0], without normalising the k*k taps window_gather never reads.
+            first = _official_grid(c[:, 0, 0, 0] - radius, c[:, 0, 0, 1] - radius, hi, wi)  # (B*h*w, 2)
+            x0 = unnormalize(first[:, 0], wi, align_corners=True)
+            y0 = unnormalize(first[:, 1], hi, align_corners=True)
             sampled = window_gather(corr, x0, y0, k)  # (B*h*w, k, k): [a (x), b (y)]
         levels.append(sampled.reshape(b, h, w, k * k))
     return torch.cat(levels, dim=-1).permute(0, 3, 1, 2).contiguous()  # (B, levels*k*k, h, w)
+
+
+def _official_grid(x: Tensor, y: Tensor, height: int, width: int) -> Tensor:
+    """Pixel (x, y) (...) -> grid_sample's (..., 2) with align_corners=True, op for op as the official code
+    writes it, so that grid_sample sees the same floats."""
+    return torch.stack([2 * x / (width - 1) - 1, 2 * y / (height - 1) - 1], dim=-1)
 
 
 def window_gather(corr: Tensor, x: Tensor, y: Tensor, k: int) -> Tensor:

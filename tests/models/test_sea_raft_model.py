@@ -1,4 +1,4 @@
-"""The Sea-RAFT network: the deployment path, the per-iteration path and both samplers agree."""
+"""The Sea-RAFT network: official numbers, the deployment path, the per-iteration path and both samplers agree."""
 
 import dataclasses
 
@@ -106,14 +106,51 @@ def test_gradients_reach_every_part(tiny):
         assert grad is not None and grad.abs().sum() > 0, name
 
 
+# Official outputs (princeton-vl/SEA-RAFT f41d0a7: core/raft.py RAFT with config/eval/kitti-{S,L}.json,
+# test_mode, on CPU) for random_official_state_dict(seed=1) and frames(1, 125, 150, seed=6); ours agreed to
+# 4.8e-6 px (S) and 1.3e-5 px (L: the M weights for 12 iterations) with either sampler.
+POINTS = [(0, 0), (0, 149), (124, 0), (124, 149), (62, 75), (17, 101), (96, 33), (45, 130)]  # (y, x)
+OFFICIAL = {
+    "S": dict(
+        flow_points=[[2.874312, -3.086384], [1.185937, -1.722628], [2.442993, -0.482085], [1.347176, -0.591494],
+                     [11.374642, -6.299422], [8.501328, -6.155898], [10.604537, -4.547844], [8.541259, -4.098787]],
+        flow_mean=[8.258073, -4.773778], flow_abs_mean=[8.258073, 4.773778],
+        info_points=[[-0.034885, 0.058653, -0.00153, -0.071392], [-0.057008, 0.000221, -0.049357, -0.057939],
+                     [-0.040594, 0.050464, 0.029667, -0.015627], [-0.032962, 0.050067, -0.004408, -0.012332]],
+        info_mean=[-0.215119, 0.063463, -0.005557, -0.188646]),
+    "L": dict(
+        flow_points=[[-2.438246, 8.698726], [0.228597, 0.46449], [-3.433441, 1.263114], [2.282618, 4.627919],
+                     [-4.62703, 22.69812], [-5.403878, 31.424746], [-14.284439, 10.032072], [1.051672, 24.1483]],
+        flow_mean=[-5.187698, 17.716105], flow_abs_mean=[6.894222, 17.759853],
+        info_points=[[-0.008381, 0.174534, 0.132006, 0.015166], [-0.005362, 0.133011, 0.018223, 0.106389],
+                     [0.03469, 0.091263, 0.01831, 0.04099], [-0.061459, 0.072738, -0.02828, 0.011067]],
+        info_mean=[-0.107207, 0.762999, 0.158622, 0.324296]),
+}
+
+
+def assert_official(variant, flow, info):
+    """flow (1, 2, 125, 150) and info (1, 4, 125, 150) against the stored official numbers."""
+    expected = {k: torch.tensor(v) for k, v in OFFICIAL[variant].items()}
+    ys, xs = torch.tensor([p[0] for p in POINTS]), torch.tensor([p[1] for p in POINTS])
+    tol = dict(rtol=0, atol=1e-4)  # 7x what the official code and ours differ by here: room for other CPUs
+    torch.testing.assert_close(flow[0][:, ys, xs].T, expected["flow_points"], **tol)
+    torch.testing.assert_close(flow[0].mean((1, 2)), expected["flow_mean"], **tol)
+    torch.testing.assert_close(flow[0].abs().mean((1, 2)), expected["flow_abs_mean"], **tol)
+    torch.testing.assert_close(info[0][:, ys[:4], xs[:4]].T, expected["info_points"], **tol)
+    torch.testing.assert_close(info[0].mean((1, 2)), expected["info_mean"], **tol)
+
+
 @torch.no_grad()
-def test_released_s_at_small_size_both_samplers():
-    """The released S widths on a non-multiple-of-8 frame: both samplers agree, shapes are unpadded."""
-    config = SeaRAFTConfig.for_variant("S")
+@pytest.mark.parametrize("variant", ["S", "L"])
+def test_released_variants_at_small_size_match_official(variant):
+    """Released widths on a non-multiple-of-8 frame: both samplers give the official numbers, unpadded."""
+    config = SeaRAFTConfig.for_variant(variant)
     grid, gather = build(config, Sampler.GRID, seed=1), build(config, Sampler.GATHER, seed=1)
     im1, im2 = frames(1, 125, 150, seed=6)
     flow, info = grid(im1, im2)
     assert flow.shape == (1, 2, 125, 150) and info.shape == (1, 4, 125, 150)
+    assert_official(variant, flow, info)
     flow_g, info_g = gather(im1, im2)
     torch.testing.assert_close(flow_g, flow, rtol=0, atol=1e-4)
     torch.testing.assert_close(info_g, info, rtol=0, atol=1e-4)
+    assert_official(variant, flow_g, info_g)

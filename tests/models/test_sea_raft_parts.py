@@ -92,6 +92,17 @@ def test_lookup_pads_with_zeros(sampler):
     assert out[2, 2].item() == pytest.approx(101.0)
 
 
+def test_gather_lookup_reads_zeros_at_non_finite_and_huge_centres():
+    """The exported (gather) lookup keeps its integer indices defined: such centres read zeros, as far outside."""
+    pyr = linear_pyramid(1, 8, 8, 2)
+    coords = torch.full((1, 2, 8, 8), 3.0, dtype=torch.float64)
+    coords[0, 0, 0, :4] = torch.tensor([float("nan"), float("inf"), -float("inf"), 1e30])
+    coords[0, 1, 1, :4] = torch.tensor([float("nan"), float("inf"), -float("inf"), -1e30])
+    out = lookup(pyr, coords, 1, Sampler.GATHER)  # (1, 18, 8, 8)
+    assert out[0, :, :2, :4].abs().max().item() == 0.0
+    assert out[0, :, 2:].abs().min().item() > 0.0  # elsewhere inside: the linear map's values
+
+
 def test_gather_lookup_equals_grid_lookup():
     g = torch.Generator().manual_seed(2)
     f1, f2 = torch.randn(2, 32, 12, 16, generator=g), torch.randn(2, 32, 12, 16, generator=g)

@@ -6,6 +6,13 @@ GridSample: TensorRT miscompiles it inside deformable decoders, the WebGPU EP co
 several NPUs lack it (spec/export.md). Written by hand because no library offers a gather-only sampler
 that reproduces grid_sample bit for bit; the tap weights use grid_sample's own formulas so the two agree
 to float rounding.
+
+The exported graphs use the pieces, not ``gather_sample``: the deformable attention gathers the
+``bilinear_taps`` of all levels at once (mvoformer/ms_deform_attn.py) and Sea-RAFT's window lookup
+``unnormalize``s one tap per window and blends whole windows (sea_raft/corr.py: window_gather).
+``gather_sample`` is the general (N, C, H, W) form: the training-side token warp (mvoformer/warp.py)
+takes either sampler through ``bilinear_sample``, and tests/test_sampling.py pins the taps to grid_sample
+through it.
 """
 
 from __future__ import annotations

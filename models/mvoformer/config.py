@@ -8,7 +8,7 @@ let tests build a model that runs in milliseconds and let the project train a sm
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 # Motion normalisation: the network predicts motion / POSE_STD (Configs/MVOFormer.yaml, dataset.pose_std).
 POSE_STD = (0.13, 0.13, 0.13, 0.013, 0.013, 0.013)
@@ -94,9 +94,6 @@ class MVOFormerConfig:
                    num_queries=8, encoder_ffn_dim=64, decoder_ffn_dim=64, token_dim=16, token_ffn_dim=32,
                    head_dims=(16, 8))
 
-    def with_semantic(self, semantic: bool) -> MVOFormerConfig:
-        return replace(self, semantic=semantic)
-
     # Derived sizes.
     @property
     def resnet_channels(self) -> tuple[int, int, int]:
@@ -106,10 +103,6 @@ class MVOFormerConfig:
     @property
     def head_dim(self) -> int:
         return self.hidden_dim // self.num_heads
-
-    @property
-    def token_head_dim(self) -> int:
-        return self.token_dim // self.num_heads
 
     @property
     def uncertainty_bias(self) -> float:

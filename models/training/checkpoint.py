@@ -39,7 +39,7 @@ import torch
 from torch import Tensor
 
 from mvoformer.models.weights_file import WeightsFileError, load_weights_file
-from mvoformer.export.checkpoint_format import ConfigError, config_from_checkpoint, config_to_dict
+from mvoformer.export.checkpoint_format import ConfigError, config_from_checkpoint, training_checkpoint
 from mvoformer.models.mvoformer.config import MVOFormerConfig
 
 FORMAT = "mvoformer-train"
@@ -62,9 +62,11 @@ def save_checkpoint(path: Path, payload: Mapping[str, Any]) -> Path:
 
 
 def build_payload(model_state: Mapping[str, Tensor], config: MVOFormerConfig, **entries: Any) -> dict[str, Any]:
-    """The dict ``save_checkpoint`` writes: model state and configuration, plus the entries listed above."""
-    return {"model_state": {k: v.detach().cpu() for k, v in model_state.items()},
-            "config": config_to_dict(config), **entries}
+    """The dict ``save_checkpoint`` writes: model state and configuration, plus the entries listed above.
+
+    The export format's own writer (``export.checkpoint_format.training_checkpoint``) lays it out, so the
+    entries ``mvo-export`` reads have one owner."""
+    return training_checkpoint({k: v.detach().cpu() for k, v in model_state.items()}, config, **entries)
 
 
 def load_checkpoint(path: str | os.PathLike) -> dict[str, Any]:

@@ -1,7 +1,9 @@
 """Training frames as the runtime prepares them: decode, RGB float [0, 255], resize + centre crop to the input size.
 
-The same functions as ``runtime.preprocess`` (``to_rgb_float``, ``CropTransform`` with the COVER policy),
-so a model trained here sees, at its input size, the frames, intrinsics and DIS flow the runtime gives it.
+The same decoding as ``runtime.frames.FrameSource`` (``cv2.IMREAD_UNCHANGED``: a 16-bit frame stays 16-bit
+for ``to_rgb_float``'s /257) and the same functions as ``runtime.preprocess`` (``to_rgb_float``,
+``CropTransform`` with the COVER policy), so a model trained here sees, at its input size, the frames,
+intrinsics and DIS flow the runtime gives it.
 Stored flows (at the frames' size) are resampled with the frames and scaled by the same factor.
 """
 
@@ -23,11 +25,12 @@ def fit_transform(size: tuple[int, int], input_size: tuple[int, int]) -> CropTra
 
 
 def read_frame(path: Path, fit: CropTransform) -> np.ndarray:
-    """(th, tw, 3) float32 RGB in [0, 255] (cv2.imread, BGR -> RGB, then the runtime's resize + crop)."""
-    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if bgr is None:
+    """(th, tw, 3) float32 RGB in [0, 255]: decoded as the runtime decodes, BGR -> RGB, resize + crop."""
+    # IMREAD_COLOR would cut 16-bit frames to 8 bits (v >> 8) where the runtime scales them (v / 257).
+    decoded = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if decoded is None:
         raise TrainingDataError(f"{path}: not a readable image")
-    return np.ascontiguousarray(fit.apply(to_rgb_float(bgr, bgr=True)))
+    return np.ascontiguousarray(fit.apply(to_rgb_float(decoded, bgr=True)))
 
 
 def fit_flow(flow: np.ndarray, fit: CropTransform) -> np.ndarray:

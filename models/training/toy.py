@@ -14,22 +14,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from mvoformer.models.synthetic.camera import Intrinsics
+from mvoformer.models.synthetic.flow import flow_from_depth
 from mvoformer.runtime.geometry import compose_motions, ned_to_camera, poses_to_tum
 
 WALL_DEPTH = 5.0
-
-
-def wall_flow(motion: np.ndarray, k: tuple[float, float, float, float], size: tuple[int, int]) -> np.ndarray:
-    """(H, W, 2) flow of a fronto-parallel wall at WALL_DEPTH under ``motion`` (4 x 4, camera j+1 in camera j,
-    camera convention); pixel (u, v) looks along ((u + 0.5 - cx) / fx, (v + 0.5 - cy) / fy, 1)."""
-    fx, fy, cx, cy = k
-    h, w = size
-    u, v = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
-    points = np.stack([(u - cx) / fx, (v - cy) / fy, np.ones_like(u)], -1) * WALL_DEPTH  # (H, W, 3) in frame j
-    inv = np.linalg.inv(motion)
-    moved = points @ inv[:3, :3].T + inv[:3, 3]  # the same points in frame j + 1
-    z = np.maximum(moved[..., 2], 1e-3)
-    return np.stack([fx * moved[..., 0] / z + cx - u, fy * moved[..., 1] / z + cy - v], -1)
 
 
 def write_toy_dataset(root: str | Path, sequences: int = 2, frames: int = 6, size: tuple[int, int] = (48, 64),
@@ -51,9 +40,10 @@ def write_toy_dataset(root: str | Path, sequences: int = 2, frames: int = 6, siz
                                   rng.normal(0.0, 0.02, (frames - 1, 3))], axis=1)  # NED [t, rotvec]
         poses = compose_motions(motions)  # NED camera-to-world, first pose identity
         k = (0.8 * w, 0.8 * w, w / 2, h / 2)
-        cam = ned_to_camera(poses)
+        cam = ned_to_camera(poses)  # camera convention, camera-to-world
+        wall = np.full(size, WALL_DEPTH)  # (H, W) z-depth of a wall facing the camera
         for j in range(frames - 1):
-            flow = wall_flow(np.linalg.inv(cam[j]) @ cam[j + 1], k, size)
+            flow = flow_from_depth(wall, Intrinsics(*k, w, h), np.linalg.inv(cam[j + 1]) @ cam[j])
             np.save(flow_path / f"{j:06d}.npy", flow.astype(np.float32))
         np.savetxt(root / f"{split}_pose" / f"{name}.txt", poses_to_tum(poses), fmt="%.9f",
                    header="toy poses, NED camera frame; tx ty tz qx qy qz qw")

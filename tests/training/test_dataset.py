@@ -11,8 +11,10 @@ import torch
 from mvoformer.models.training import dis_cache
 from mvoformer.models.training.config import AugmentConfig, DataConfig, DatasetSpec, FlowSource
 from mvoformer.models.training.dataset import PairDataset
+from mvoformer.models.training.frames import fit_transform, read_frame
 from mvoformer.models.training.layout import index_datasets
 from mvoformer.runtime.dis_flow import DISFlow, DISParams, grey_u8
+from mvoformer.runtime.frames import FrameSource
 from mvoformer.runtime.preprocess import Intrinsics, Preprocessor
 
 INPUT = (32, 48)  # the toy's 48 x 64 frames are scaled by 0.75 to 36 x 48, then centre-cropped
@@ -25,9 +27,27 @@ def make(toy, flow=FlowSource.STORED, augment=OFF, tmp=None, params=DISParams(pr
     return index, PairDataset(index, INPUT, flow, augment, seed=1, dis=params, dis_flows=flows)
 
 
+def decoded(*paths):
+    """The frames as the runtime decodes them (mvo-run on an image folder)."""
+    return [frame.image for frame in FrameSource.from_paths(list(paths), [0.0] * len(paths))]
+
+
 def runtime_frames(seq, j):
     pre = Preprocessor(seq.size, INPUT, Intrinsics(*seq.intrinsics))
-    return pre, pre(cv2.imread(str(seq.images[j]))), pre(cv2.imread(str(seq.images[j + 1])))
+    a, b = decoded(seq.images[j], seq.images[j + 1])
+    return pre, pre(a), pre(b)
+
+
+def test_every_kind_of_frame_is_read_as_the_runtime_reads_it(tmp_path):
+    rng = np.random.default_rng(0)
+    kinds = {"rgb8": rng.integers(0, 256, (48, 64, 3)), "grey8": rng.integers(0, 256, (48, 64)),
+             "rgba8": rng.integers(0, 256, (48, 64, 4)), "rgb16": rng.integers(0, 65536, (48, 64, 3))}
+    pre = Preprocessor((48, 64), INPUT, Intrinsics(40.0, 40.0, 32.0, 24.0))
+    for name, pixels in kinds.items():
+        path = tmp_path / f"{name}.png"
+        cv2.imwrite(str(path), pixels.astype(np.uint16 if name.endswith("16") else np.uint8))
+        expected = pre(decoded(path)[0])[0].transpose(1, 2, 0)  # (32, 48, 3)
+        np.testing.assert_array_equal(read_frame(path, fit_transform((48, 64), INPUT)), expected, err_msg=name)
 
 
 def test_sample_without_augmentation_is_what_the_runtime_feeds(toy):

@@ -81,20 +81,24 @@ def install_model_dir(staging: Path, out: Path) -> None:
         item.replace(out / item.name)
 
 
-def verify_graph(path: Path, module: torch.nn.Module, args: tuple[torch.Tensor, ...], spec: GraphSpec,
-                 input_names: tuple[str, ...], output_names: tuple[str, ...]) -> dict[str, Parity]:
-    """ORT CPU vs torch eager on ``args``; ParityError naming the output beyond its tolerance."""
-    session = create_session(path, Device.CPU)  # the runtime's own session options
-    actual = session.run(list(output_names), {n: a.numpy() for n, a in zip(input_names, args)})
+def graph_parity(path: Path, module: torch.nn.Module, args: tuple[torch.Tensor, ...], input_names: tuple[str, ...],
+                 output_names: tuple[str, ...], threads: int | None = None) -> dict[str, Parity]:
+    """ORT CPU (the runtime's own session options) vs torch eager on ``args``: {output name: Parity}."""
+    session = create_session(path, Device.CPU, threads=threads)
+    actual = session.run(list(output_names), {n: a.numpy() for n, a in zip(input_names, args, strict=True)})
     with torch.no_grad():
         expected = module(*args)
-    result = {}
-    for name, a, e in zip(output_names, actual, expected):
-        p = parity(a, e.numpy())
+    return {name: parity(a, e.numpy()) for name, a, e in zip(output_names, actual, expected, strict=True)}
+
+
+def verify_graph(path: Path, module: torch.nn.Module, args: tuple[torch.Tensor, ...], spec: GraphSpec,
+                 input_names: tuple[str, ...], output_names: tuple[str, ...]) -> dict[str, Parity]:
+    """``graph_parity``; ParityError naming the output beyond its tolerance."""
+    result = graph_parity(path, module, args, input_names, output_names)
+    for name, p in result.items():
         if not p.within(spec.tolerance(name)):
             raise ParityError(f"{path.name}: output '{name}' differs from torch: {p.describe()} "
                               f"> tolerance {spec.tolerance(name):g}")
-        result[name] = p
     return result
 
 

@@ -5,7 +5,8 @@
 
 Reduced widths, official key layouts (so every loader path runs), 128 x 160 input. The first call per
 (configuration, flow source, seed, size) exports (tens of seconds); later calls in the same process copy
-that export (milliseconds), so many tests can each take their own directory.
+that export (milliseconds), so many tests can each take their own directory. ``model_dir_parity``
+compares every graph of an exported directory with torch, as the exporter's verification does.
 """
 
 from __future__ import annotations
@@ -17,16 +18,22 @@ import tempfile
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import torch
 
 from mvoformer.export.checkpoint_format import config_to_dict, training_checkpoint
+from mvoformer.export.parity import Parity
 from mvoformer.models.dinov3 import VITS16PLUS, random_state_dict
 from mvoformer.models.mvoformer import MVOFormerConfig, load_mvoformer_state, random_official_state
 from mvoformer.models.mvoformer.layout import DINOV3_PREFIX
 from mvoformer.models.sea_raft import SeaRAFTConfig, random_official_state_dict
-from mvoformer.runtime.contract import Configuration, FlowSource
+from mvoformer.runtime.contract import Configuration, FlowSource, Graph
 from mvoformer.runtime.dis_flow import DISParams
+
+if TYPE_CHECKING:
+    from mvoformer.export.registry import Examples
+    from mvoformer.export.sources import ExportModels
 
 TINY_SIZE = (128, 160)  # (height, width): the smallest the 4-level Sea-RAFT pyramid allows, in multiples of 8
 TINY_SEA_RAFT = SeaRAFTConfig(trunk_blocks=(1, 1, 1), initial_dim=8, block_dims=(8, 12, 16), dim=16,
@@ -135,6 +142,22 @@ def tiny_models(configuration: Configuration | str = Configuration.FULL,
                 flow_source: FlowSource | str = FlowSource.SEA_RAFT, seed: int = 0, size: tuple[int, int] = TINY_SIZE):
     """The torch models (``sources.ExportModels``) that ``tiny_model_dir`` exports, loaded from the tiny files."""
     return _tiny_export(Configuration(configuration), FlowSource(flow_source), seed, size)[0]
+
+
+def model_dir_parity(models: ExportModels, directory: str | Path, examples: Examples,
+                     threads: int | None = None) -> dict[tuple[Graph, str], Parity]:
+    """ORT CPU vs torch eager for every graph of an exported ``directory`` (exported from ``models``) on
+    ``examples`` (``registry.make_examples``): {(Graph, output name): Parity}, in the contract's order."""
+    from mvoformer.export.exporter import graph_parity
+    from mvoformer.export.registry import graph_specs
+
+    out = {}
+    for spec in graph_specs(models.configuration, models.flow_source):
+        names_in, names_out = spec.input_names(models.configuration), spec.output_names(models.configuration)
+        result = graph_parity(Path(directory) / spec.file, spec.build(models), spec.inputs(examples), names_in,
+                              names_out, threads)
+        out.update({(spec.graph, name): p for name, p in result.items()})
+    return out
 
 
 def tiny_model_dir(tmp_path: str | Path, configuration: Configuration | str = Configuration.FULL,

@@ -11,9 +11,10 @@ import pytest
 import torch
 
 from mvoformer.export.parity import parity
-from mvoformer.export.registry import (PIPELINE_MOTION_TOLERANCE, TOLERANCES, example_intrinsics, graph_specs,
-                                       make_examples, textured_frames)
+from mvoformer.export.registry import (PIPELINE_MOTION_TOLERANCE, TOLERANCES, example_intrinsics, make_examples,
+                                       textured_frames)
 from mvoformer.export.sources import load_sources
+from mvoformer.export.testing import model_dir_parity
 from mvoformer.models.dinov3 import VITS16PLUS, random_state_dict
 from mvoformer.models.mvoformer import MVOFormerConfig, random_official_state
 from mvoformer.models.mvoformer.layout import DINOV3_PREFIX
@@ -22,7 +23,6 @@ from mvoformer.models.sea_raft import SeaRAFTConfig, random_official_state_dict
 from mvoformer.runtime.contract import Configuration, FlowSource
 from mvoformer.runtime.model_dir import load_model_dir
 from mvoformer.runtime.odometry import Odometry
-from mvoformer.runtime.providers import create_session
 from mvoformer.runtime.preprocess import intrinsics_layer
 
 pytestmark = pytest.mark.slow
@@ -75,18 +75,11 @@ def test_full_size_graphs_match_torch(exported):
     assert spec.manifest["tokens"] == {"height": 24, "width": 32, "dim": 384}
     assert spec.manifest["sea_raft"]["variant"] == "S" and spec.manifest["sea_raft"]["iterations"] == 4
     assert spec.manifest["dino"]["variant"] == "vits16plus" and spec.manifest["dino"]["resize"] == [384, 512]
-    examples = make_examples(models, H, W, seed=11)
-    for g in graph_specs(models.configuration, models.flow_source):
-        args = g.inputs(examples)
-        names_in, names_out = g.input_names(models.configuration), g.output_names(models.configuration)
-        session = create_session(out / g.file, "cpu")
-        actual = session.run(list(names_out), {n: a.numpy() for n, a in zip(names_in, args)})
-        with torch.no_grad():
-            expected = g.build(models)(*args)
-        for name, a, e in zip(names_out, actual, expected, strict=True):
-            p = parity(a, e.numpy())
-            print(f"{g.graph.value}.{name}: {p.describe()}")
-            assert p.within(TOLERANCES[(g.graph, name)]), f"{g.graph.value}.{name}: {p.describe()}"
+    results = model_dir_parity(models, out, make_examples(models, H, W, seed=11))
+    assert {graph for graph, _ in results} == set(spec.graphs)  # every graph of the directory
+    for (graph, name), p in results.items():
+        print(f"{graph.value}.{name}: {p.describe()}")
+        assert p.within(TOLERANCES[(graph, name)]), f"{graph.value}.{name}: {p.describe()}"
 
 
 def test_full_size_chain_equals_torch_pipeline(exported):

@@ -7,13 +7,11 @@ from __future__ import annotations
 import json
 
 import onnx
-import torch
 
 from mvoformer.export.manifest import facts_from_metadata
 from mvoformer.export.onnx_io import FORBIDDEN_OPS, read_metadata
-from mvoformer.export.parity import parity
 from mvoformer.export.registry import TOLERANCES, graph_specs, make_examples
-from mvoformer.export.testing import TINY_SIZE
+from mvoformer.export.testing import TINY_SIZE, model_dir_parity
 from mvoformer.runtime.contract import MANIFEST_NAME, OPSET, Configuration, graph_inputs, graph_outputs
 from mvoformer.runtime.model_dir import load_model_dir, sha256_file
 from mvoformer.runtime.providers import create_session
@@ -22,19 +20,13 @@ from mvoformer.runtime.providers import create_session
 def test_every_graph_and_output_matches_torch_within_the_tolerance_table(tiny):
     models, directory = tiny
     # Other frames than the ones traced and verified at export: the graph must not depend on them.
-    examples = make_examples(models, *TINY_SIZE, seed=11)
-    for spec in graph_specs(models.configuration, models.flow_source):
-        args = spec.inputs(examples)
-        names_in, names_out = spec.input_names(models.configuration), spec.output_names(models.configuration)
-        session = create_session(directory / spec.file, "cpu", threads=2)
-        actual = session.run(list(names_out), {n: a.numpy() for n, a in zip(names_in, args)})
-        with torch.no_grad():
-            expected = spec.build(models)(*args)
-        for name, a, e in zip(names_out, actual, expected, strict=True):
-            p = parity(a, e.numpy())
-            print(f"{spec.graph.value}.{name}: {p.describe()}")
-            assert p.scale > 0, f"{spec.graph.value}.{name} is all zeros: the parity check would be empty"
-            assert p.within(TOLERANCES[(spec.graph, name)]), f"{spec.graph.value}.{name}: {p.describe()}"
+    results = model_dir_parity(models, directory, make_examples(models, *TINY_SIZE, seed=11), threads=2)
+    assert list(results) == [(s.graph, name) for s in graph_specs(models.configuration, models.flow_source)
+                             for name in s.output_names(models.configuration)]  # every graph, every output
+    for (graph, name), p in results.items():
+        print(f"{graph.value}.{name}: {p.describe()}")
+        assert p.scale > 0, f"{graph.value}.{name} is all zeros: the parity check would be empty"
+        assert p.within(TOLERANCES[(graph, name)]), f"{graph.value}.{name}: {p.describe()}"
 
 
 def test_graphs_are_single_file_opset_18_checked_and_free_of_forbidden_ops(tiny):

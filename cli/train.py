@@ -94,16 +94,14 @@ def train_command(
 
 
 def _dry_run(cfg) -> None:
-    from mvoformer.models.training.layout import index_datasets
+    from mvoformer.models.training.layout import check_data
 
-    index = index_datasets(cfg.data)
+    index = check_data(cfg)  # the checks a run makes before training
     samples = len(index.items())
     typer.echo(f"{cfg.name}: {'full' if cfg.semantic else 'flow-only'} model, input "
                f"{cfg.input_size[0]}x{cfg.input_size[1]}, flow {cfg.data.flow.value}")
     typer.echo(f"{len(index.sequences)} sequences, {index.pairs} pairs, {samples} samples per epoch, "
                f"{samples // cfg.batch_size} batches of {cfg.batch_size}, {cfg.epochs} epochs: all checked")
-    if samples < cfg.batch_size:
-        raise ValueError(f"data: {samples} samples per epoch, fewer than batch_size {cfg.batch_size}")
 
 
 def main() -> None:

@@ -25,7 +25,8 @@ import cv2
 import numpy as np
 
 from mvoformer.models.mvoformer.config import POSE_STD
-from mvoformer.models.training.config import AUTO_INTRINSICS, DATASET_INTRINSICS, DataConfig, DatasetSpec, FlowSource
+from mvoformer.models.training.config import (AUTO_INTRINSICS, DATASET_INTRINSICS, DataConfig, DatasetSpec, FlowSource,
+                                              TrainConfig)
 from mvoformer.runtime.geometry import matrices_to_motions, relative_motions, tum_to_poses
 
 IMAGE_SUFFIXES = (".png", ".jpg")  # the official listing's
@@ -223,3 +224,12 @@ def index_datasets(data: DataConfig) -> DatasetIndex:
         for root in _roots(spec, f"data.datasets[{n}]"):
             sequences.extend(_index_root(root, spec, data))
     return DatasetIndex(tuple(sequences))
+
+
+def check_data(config: TrainConfig) -> DatasetIndex:
+    """Index and check every sequence (no file is written): every data error of a run comes out here."""
+    index = index_datasets(config.data)
+    if len(index.items()) // config.batch_size == 0:
+        raise ValueError(f"data: {len(index.items())} samples per epoch, fewer than batch_size "
+                         f"{config.batch_size} (the last partial batch is dropped, as in the official trainer)")
+    return index

@@ -8,9 +8,11 @@ run that restores the global generator continues the same sequence.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import random
 import warnings
+from collections.abc import Iterator
 from contextlib import nullcontext
 
 import numpy as np
@@ -35,6 +37,22 @@ def set_determinism(enabled: bool) -> None:
         warnings.filterwarnings("once", message=".*does not have a deterministic implementation.*")
     else:
         torch.use_deterministic_algorithms(False)
+
+
+@contextlib.contextmanager
+def torch_globals_kept() -> Iterator[None]:
+    """Give back torch's thread count and deterministic mode on exit: a run sets both process-wide
+    (``run.threads``, ``run.deterministic``), which callers that train in-process (tests) must undo."""
+    threads = torch.get_num_threads()
+    deterministic = torch.are_deterministic_algorithms_enabled()
+    warn_only = torch.is_deterministic_algorithms_warn_only_enabled()
+    try:
+        yield
+    finally:
+        torch.set_num_threads(threads)
+        if (torch.are_deterministic_algorithms_enabled(),
+                torch.is_deterministic_algorithms_warn_only_enabled()) != (deterministic, warn_only):
+            torch.use_deterministic_algorithms(deterministic, warn_only=warn_only)
 
 
 def epoch_generator(seed: int, epoch: int) -> torch.Generator:

@@ -33,7 +33,7 @@ from mvoformer.models.training import dis_cache
 from mvoformer.models.training.checkpoint import build_payload, load_checkpoint, save_checkpoint
 from mvoformer.models.training.config import FlowSource, TrainConfig, train_config_from_dict, train_config_to_dict
 from mvoformer.models.training.dataset import PairDataset
-from mvoformer.models.training.layout import DatasetIndex, index_datasets
+from mvoformer.models.training.layout import DatasetIndex, check_data
 from mvoformer.models.training.optim import EpochSchedule, build_optimizer
 from mvoformer.models.training.reproducibility import (autocast, autocast_dtype, epoch_generator, resolve_device,
                                                        rng_state, seed_everything, set_determinism, set_rng_state)
@@ -53,15 +53,6 @@ class TrainResult:
     steps: int
     finished: bool  # all epochs done (False: stopped by the time budget)
     records: list[dict[str, Any]] = field(default_factory=list)  # this call's log records
-
-
-def check_data(config: TrainConfig) -> DatasetIndex:
-    """Index and check every sequence (no file is written): every data error comes out here."""
-    index = index_datasets(config.data)
-    if len(index.items()) // config.batch_size == 0:
-        raise ValueError(f"data: {len(index.items())} samples per epoch, fewer than batch_size "
-                         f"{config.batch_size} (the last partial batch is dropped, as in the official trainer)")
-    return index
 
 
 def build_dataset(config: TrainConfig, index: DatasetIndex, out_dir: Path,

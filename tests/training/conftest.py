@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import pytest
-import torch
 
+from mvoformer.models.training.reproducibility import torch_globals_kept
 from mvoformer.models.training.toy import write_toy_dataset
 
 
@@ -17,11 +17,5 @@ def toy(tmp_path):
 @pytest.fixture(autouse=True)
 def restore_torch_globals():
     """Training sets torch's thread count and deterministic mode process-wide: give them back."""
-    threads = torch.get_num_threads()
-    deterministic = torch.are_deterministic_algorithms_enabled()
-    warn_only = torch.is_deterministic_algorithms_warn_only_enabled()
-    yield
-    torch.set_num_threads(threads)
-    if (torch.are_deterministic_algorithms_enabled(), torch.is_deterministic_algorithms_warn_only_enabled()) != (
-            deterministic, warn_only):
-        torch.use_deterministic_algorithms(deterministic, warn_only=warn_only)
+    with torch_globals_kept():
+        yield

@@ -13,6 +13,7 @@ from mvoformer.models.mvoformer import MVOFormerConfig, PoseNetwork
 from mvoformer.models.training import read_training_checkpoint, train
 from mvoformer.models.training.config import (AugmentConfig, DataConfig, DatasetSpec, Device, OptimizerConfig,
                                               Precision, RunConfig, ScheduleConfig, TrainConfig)
+from mvoformer.models.training.reproducibility import torch_globals_kept
 from mvoformer.models.training.toy import write_toy_dataset
 from mvoformer.models.training.weights import SEMANTIC_ONLY, load_initial_state
 
@@ -140,3 +141,14 @@ def test_errors_before_training(toy, tmp_path):
     write_toy_dataset(toy, sequences=3, frames=6)  # a third sequence: another dataset
     with pytest.raises(ValueError, match="dataset differs"):
         train(cfg, tmp_path / "run", resume=done.checkpoint, **QUIET)
+
+
+def test_a_run_in_process_leaves_torch_globals_as_they_were(toy, tmp_path):
+    threads, deterministic = torch.get_num_threads(), torch.are_deterministic_algorithms_enabled()
+    with torch_globals_kept():
+        cfg = tiny(toy, epochs=1)
+        run = dataclasses.replace(cfg.run, threads=threads + 1, deterministic=not deterministic)
+        train(dataclasses.replace(cfg, run=run), tmp_path / "run", **QUIET)
+        assert (torch.get_num_threads(), torch.are_deterministic_algorithms_enabled()) == (threads + 1,
+                                                                                          not deterministic)
+    assert (torch.get_num_threads(), torch.are_deterministic_algorithms_enabled()) == (threads, deterministic)

@@ -11,12 +11,13 @@ from __future__ import annotations
 import glob as globlib
 import os
 from pathlib import Path
-from typing import IO, Iterable
+from typing import Iterable
 
 import cv2
 import numpy as np
 
 from mvoformer.runtime.contract import MOTION_FRAME
+from mvoformer.runtime.line_writer import LineWriter, comment_lines
 from mvoformer.runtime.preprocess import InputError
 
 TRAJECTORY_SUFFIX = "_traj.txt"
@@ -75,7 +76,7 @@ def check_outputs(outputs: dict[str, Path | None], input_path: str | None = None
         check_writable(path, what)
 
 
-class MotionWriter:
+class MotionWriter(LineWriter):
     """The raw network motions, one line per frame pair ``tx ty tz rx ry rz``, flushed per line.
 
     Each line is the motion of frame t in frame t-1 as the decoder outputs it (already times pose_std,
@@ -83,32 +84,15 @@ class MotionWriter:
     """
 
     def __init__(self, path: str | Path, header: Iterable[str] = ()):
-        self.path = Path(path)
-        self.count = 0
-        self._file: IO[str] = open(self.path, "w", encoding="utf-8")
-        lines = [f"# {h}" if not str(h).startswith("#") else str(h) for h in header]
-        lines += ["# tx ty tz rx ry rz: translation and rotation vector of frame t in frame t-1",
-                  f"# {MOTION_FRAME}; raw network output times pose_std, before the scale mode"]
-        self._file.write("".join(line + "\n" for line in lines))
-        self._file.flush()
+        super().__init__(path, comment_lines([
+            *header, "tx ty tz rx ry rz: translation and rotation vector of frame t in frame t-1",
+            f"{MOTION_FRAME}; raw network output times pose_std, before the scale mode"]))
 
     def write(self, motion: np.ndarray) -> None:
         m = np.asarray(motion, dtype=np.float64).reshape(-1)
         if m.shape != (6,):
             raise ValueError(f"{self.path}: a motion has 6 values, got {m.size}")
-        self._file.write(" ".join(f"{v:.9e}" for v in m) + "\n")  # one write per line
-        self._file.flush()
-        self.count += 1
-
-    def close(self) -> None:
-        if not self._file.closed:
-            self._file.close()
-
-    def __enter__(self) -> MotionWriter:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+        self.write_line(" ".join(f"{v:.9e}" for v in m))
 
 
 def read_motions(path: str | Path) -> np.ndarray:

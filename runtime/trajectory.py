@@ -23,11 +23,12 @@ import re
 from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
-from typing import IO, Iterable, Sequence
+from typing import Iterable, Sequence
 
 import numpy as np
 
 from mvoformer.runtime import geometry as G
+from mvoformer.runtime.line_writer import LineWriter, comment_lines
 
 
 class TrajectoryFormatError(ValueError):
@@ -295,21 +296,12 @@ def _format_pose(fmt: TrajectoryFormat, pose: np.ndarray, timestamp: float | Non
     return body
 
 
-def _header_lines(header: Iterable[str], convention: str) -> list[str]:
-    lines = []
-    for line in header:
-        for part in str(line).splitlines() or [""]:
-            lines.append(part if part.startswith("#") else f"# {part}".rstrip())
-    lines.append(f"# convention: {Convention(convention).value}")
-    return lines
-
-
 # KITTI and TartanAir files have a fixed convention; TUM files say theirs in the header.
 _NATIVE = {TrajectoryFormat.KITTI: Convention.CAMERA.value, TrajectoryFormat.TARTANAIR: Convention.NED.value}
 _CONVERTIBLE = {Convention.CAMERA.value, Convention.NED.value}
 
 
-class TrajectoryWriter:
+class TrajectoryWriter(LineWriter):
     """Append one pose per call and flush, so an interrupted run leaves a valid file.
 
     ``fmt``: tum, kitti or tartanair. ``convention``: that of the poses passed to `write`; KITTI files
@@ -322,18 +314,15 @@ class TrajectoryWriter:
         self.format = TrajectoryFormat(fmt)
         if self.format is TrajectoryFormat.EUROC:
             raise TrajectoryFormatError("writing EuRoC csv is not supported (use tum, kitti or tartanair)")
-        self.path = Path(path)
-        self.count = 0
         given = Convention(convention).value
         native = _NATIVE.get(self.format, given)
         self._basis = None  # change of basis applied to every pose, if any
         if given != native and {given, native} <= _CONVERTIBLE:
             self._basis = G.NED_FROM_CAM if native == Convention.NED.value else G.NED_FROM_CAM.T
         self.convention = native if self._basis is not None else given
-        self._file: IO[str] = open(self.path, "w", encoding="utf-8")
-        if self.format is not TrajectoryFormat.KITTI:
-            self._file.write("".join(line + "\n" for line in _header_lines(header, self.convention)))
-        self._file.flush()
+        header_lines = [] if self.format is TrajectoryFormat.KITTI else \
+            comment_lines(header) + [f"# convention: {self.convention}"]
+        super().__init__(path, header_lines)
 
     def write(self, pose: np.ndarray, timestamp: float | None = None) -> None:
         """Append a (4, 4) camera-to-world pose; ``timestamp`` in seconds (required for TUM)."""
@@ -344,19 +333,7 @@ class TrajectoryWriter:
             raise TrajectoryFormatError(f"{self.path}: TUM needs a timestamp for pose {self.count}")
         if self._basis is not None:
             pose = G.change_basis(pose[None], self._basis)[0]
-        self._file.write(_format_pose(self.format, pose, timestamp) + "\n")  # one write per line
-        self._file.flush()
-        self.count += 1
-
-    def close(self) -> None:
-        if not self._file.closed:
-            self._file.close()
-
-    def __enter__(self) -> TrajectoryWriter:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+        self.write_line(_format_pose(self.format, pose, timestamp))
 
 
 def write_trajectory(path: str | Path, trajectory: Trajectory, fmt: str | TrajectoryFormat,

@@ -131,11 +131,12 @@ def test_output_checks(tmp_path):
 
 def test_motion_writer_round_trip(tmp_path):
     motions = np.random.default_rng(1).normal(scale=0.1, size=(5, 6))
-    with MotionWriter(tmp_path / "m.txt", ["run header"]) as writer:
+    with MotionWriter(tmp_path / "m.txt", ["run header", "two\nlines", "# commented"]) as writer:
         for m in motions:
             writer.write(m)
+    assert writer.count == 5
     text = (tmp_path / "m.txt").read_text()
-    assert text.startswith("# run header\n# tx ty tz rx ry rz")
+    assert text.startswith("# run header\n# two\n# lines\n# commented\n# tx ty tz rx ry rz")
     np.testing.assert_allclose(read_motions(tmp_path / "m.txt"), motions, rtol=1e-9)
 
 

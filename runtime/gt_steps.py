@@ -11,13 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from mvoformer.runtime.evaluation.association import match_timestamps, nearest_indices
+from mvoformer.runtime.evaluation.association import NearestValues, match_timestamps, time_span
 from mvoformer.runtime.preprocess import InputError
 from mvoformer.runtime.trajectory import Trajectory
-
-
-def _span(stamps: np.ndarray) -> str:
-    return f"[{stamps.min():.6f}, {stamps.max():.6f}] s"
 
 
 def require_common_timestamps(gt: Trajectory, frame_times: np.ndarray, t_max_diff: float, name: str) -> int:
@@ -31,8 +27,8 @@ def require_common_timestamps(gt: Trajectory, frame_times: np.ndarray, t_max_dif
     if matched < 2:
         raise InputError(
             f"{name}: {'no' if matched == 0 else 'only one'} common timestamp{'s' if matched == 0 else ''} "
-            f"within {t_max_diff:g} s: the frames span {_span(frame_times)}, the ground truth "
-            f"{_span(gt.timestamps)}")
+            f"within {t_max_diff:g} s: the frames span {time_span(frame_times)}, the ground truth "
+            f"{time_span(gt.timestamps)}")
     return matched
 
 
@@ -43,6 +39,7 @@ class GroundTruthSteps:
         if gt.timestamps is None:
             raise InputError("scale mode 'gt' needs ground truth with timestamps")
         self.stamps = gt.timestamps
+        self._nearest = NearestValues(self.stamps)  # sorted once, looked up twice per frame
         self.positions = gt.positions
         self.t_max_diff = float(t_max_diff)
         dt = np.diff(self.stamps)
@@ -54,7 +51,7 @@ class GroundTruthSteps:
 
     def position(self, t: float) -> np.ndarray | None:
         """(3,) GT position nearest in time to ``t``, or None when none is within ``t_max_diff``."""
-        index, dist = nearest_indices(np.array([t], dtype=np.float64), self.stamps)
+        index, dist = self._nearest.nearest(np.array([t], dtype=np.float64))
         return self.positions[index[0]] if dist[0] <= self.t_max_diff else None
 
     def length(self, t_prev: float, t: float) -> float:

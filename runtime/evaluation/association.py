@@ -30,33 +30,45 @@ class Association:
         return int(self.est_indices.shape[0])
 
 
-def nearest_indices(queries: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """For each query q: ``np.argmin(np.abs(values - q))`` (first index on ties) and that distance.
+class NearestValues:
+    """(V,) values sorted once for any number of `nearest` queries (scale mode ``gt`` looks up every
+    frame's timestamp among the same ground-truth stamps)."""
 
-    queries (Q,), values (V,) -> indices (Q,) int64, distances (Q,) float64.
-    """
-    queries = np.asarray(queries, dtype=np.float64)
-    values = np.asarray(values, dtype=np.float64)
-    order = np.argsort(values, kind="stable")
-    ordered = values[order]
-    n = ordered.shape[0]
-    pos = np.searchsorted(ordered, queries)
-    left = np.clip(pos - 1, 0, n - 1)
-    right = np.clip(pos, 0, n - 1)
-    d_left = np.abs(ordered[left] - queries)
-    d_right = np.abs(ordered[right] - queries)
-    best = np.where(d_right < d_left, right, left)
-    dist = np.minimum(d_left, d_right)
-    # |v - q| is monotone in v on either side of q, so only the next neighbours can tie with the best.
-    ambiguous = (d_left == d_right) & (left != right)
-    ambiguous |= (left > 0) & (np.abs(ordered[np.maximum(left - 1, 0)] - queries) == dist)
-    ambiguous |= (right < n - 1) & (np.abs(ordered[np.minimum(right + 1, n - 1)] - queries) == dist)
-    indices = order[best].astype(np.int64)
-    for k in np.nonzero(ambiguous)[0]:
-        diffs = np.abs(values - queries[k])
-        indices[k] = int(np.argmin(diffs))
-        dist[k] = diffs[indices[k]]
-    return indices, dist
+    def __init__(self, values: np.ndarray):
+        self.values = np.asarray(values, dtype=np.float64)
+        self._order = np.argsort(self.values, kind="stable")
+        self._ordered = self.values[self._order]
+
+    def nearest(self, queries: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """For each query q: ``np.argmin(np.abs(values - q))`` (first index on ties) and that distance.
+
+        queries (Q,) -> indices (Q,) int64, distances (Q,) float64.
+        """
+        queries = np.asarray(queries, dtype=np.float64)
+        ordered = self._ordered
+        n = ordered.shape[0]
+        pos = np.searchsorted(ordered, queries)
+        left = np.clip(pos - 1, 0, n - 1)
+        right = np.clip(pos, 0, n - 1)
+        d_left = np.abs(ordered[left] - queries)
+        d_right = np.abs(ordered[right] - queries)
+        best = np.where(d_right < d_left, right, left)
+        dist = np.minimum(d_left, d_right)
+        # |v - q| is monotone in v on either side of q, so only the next neighbours can tie with the best.
+        ambiguous = (d_left == d_right) & (left != right)
+        ambiguous |= (left > 0) & (np.abs(ordered[np.maximum(left - 1, 0)] - queries) == dist)
+        ambiguous |= (right < n - 1) & (np.abs(ordered[np.minimum(right + 1, n - 1)] - queries) == dist)
+        indices = self._order[best].astype(np.int64)
+        for k in np.nonzero(ambiguous)[0]:
+            diffs = np.abs(self.values - queries[k])
+            indices[k] = int(np.argmin(diffs))
+            dist[k] = diffs[indices[k]]
+        return indices, dist
+
+
+def nearest_indices(queries: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """`NearestValues(values).nearest(queries)`, for a single batch of queries; values (V,)."""
+    return NearestValues(values).nearest(queries)
 
 
 def match_timestamps(stamps_1: np.ndarray, stamps_2: np.ndarray, max_diff: float = 0.01,
@@ -68,7 +80,8 @@ def match_timestamps(stamps_1: np.ndarray, stamps_2: np.ndarray, max_diff: float
     return np.nonzero(keep)[0].astype(np.int64), idx_2[keep]
 
 
-def _span(stamps: np.ndarray) -> str:
+def time_span(stamps: np.ndarray) -> str:
+    """'[first, last] s' of (N,) timestamps, for error messages."""
     return f"[{stamps.min():.6f}, {stamps.max():.6f}] s"
 
 
@@ -91,6 +104,6 @@ def associate(est: Trajectory, gt: Trajectory, max_diff: float = 0.01, offset: f
         est_idx, gt_idx = match_timestamps(est.timestamps, gt.timestamps, max_diff, -offset)
     if est_idx.size == 0:
         raise EvaluationError(
-            f"no common timestamps within {max_diff:g} s: the estimate spans {_span(est.timestamps + offset)}, "
-            f"the ground truth {_span(gt.timestamps)}")
+            f"no common timestamps within {max_diff:g} s: the estimate spans {time_span(est.timestamps + offset)}, "
+            f"the ground truth {time_span(gt.timestamps)}")
     return Association(est_idx, gt_idx, "timestamps", float(max_diff))

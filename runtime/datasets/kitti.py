@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from mvoformer.runtime.datasets.sequence import (DatasetError, DatasetKind, DatasetSequence, image_size,
-                                                list_images, read_lines, require)
-from mvoformer.runtime.trajectory import Convention, Trajectory, read_kitti
+                                                list_images, read_lines, require, stamp_by_index)
+from mvoformer.runtime.trajectory import Convention, read_kitti
 
 KITTI_RATE_HZ = 10.0  # used only where times.txt is absent
 
@@ -72,10 +72,8 @@ def read_kitti_sequence(root: Path, gt: Path | None = None) -> DatasetSequence:
     gt_path = gt if gt is not None else (root / "poses.txt" if (root / "poses.txt").exists() else None)
     ground_truth = None
     if gt_path is not None:
-        ground_truth = read_kitti(require(Path(gt_path), "KITTI ground-truth poses"), Convention.CAMERA.value)
-        if len(ground_truth) != len(frames):
-            raise DatasetError(f"{gt_path}: {len(ground_truth)} poses for {len(frames)} frames")
-        ground_truth = Trajectory(ground_truth.poses, stamps, Convention.CAMERA.value)
+        poses = read_kitti(require(Path(gt_path), "KITTI ground-truth poses"), Convention.CAMERA.value)
+        ground_truth = stamp_by_index(poses, stamps, gt_path)
     return DatasetSequence(name=root.name, kind=DatasetKind.KITTI, root=root, frames=tuple(frames),
                            timestamps=stamps, intrinsics=intrinsics, image_size=image_size(frames[0]),
                            distortion=None, ground_truth=ground_truth)

@@ -61,6 +61,14 @@ class DatasetSequence:
         return len(self.frames)
 
 
+def stamp_by_index(gt: Trajectory, stamps: np.ndarray, where: Path) -> Trajectory:
+    """A ground truth of one pose per frame without timestamps (KITTI poses, TartanAir ``pose_left.txt``)
+    stamped with the (N,) frame ``stamps``; a DatasetError naming ``where`` when the counts differ."""
+    if len(gt) != len(stamps):
+        raise DatasetError(f"{where}: {len(gt)} poses for {len(stamps)} frames")
+    return Trajectory(gt.poses, stamps, gt.convention)
+
+
 def require(path: Path, what: str) -> Path:
     """``path`` if it exists, else a DatasetError naming it."""
     if not path.exists():

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from mvoformer.runtime.datasets.sequence import DatasetError, DatasetKind, DatasetSequence, image_size, list_images
-from mvoformer.runtime.trajectory import Convention, Trajectory, read_tartanair
+from mvoformer.runtime.datasets.sequence import DatasetKind, DatasetSequence, image_size, list_images, stamp_by_index
+from mvoformer.runtime.trajectory import Convention, read_tartanair
 
 TARTANAIR_INTRINSICS = (320.0, 320.0, 320.0, 240.0)  # 640 x 480 pinhole
 
@@ -22,10 +22,7 @@ def read_tartanair_sequence(root: Path, gt: Path | None = None) -> DatasetSequen
     gt_path = Path(gt) if gt is not None else root / "pose_left.txt"
     ground_truth = None
     if gt is not None or gt_path.exists():
-        poses = read_tartanair(gt_path, Convention.NED.value)
-        if len(poses) != len(frames):
-            raise DatasetError(f"{gt_path}: {len(poses)} poses for {len(frames)} frames")
-        ground_truth = Trajectory(poses.poses, stamps, Convention.NED.value)
+        ground_truth = stamp_by_index(read_tartanair(gt_path, Convention.NED.value), stamps, gt_path)
     return DatasetSequence(name=root.name, kind=DatasetKind.TARTANAIR, root=root, frames=tuple(frames),
                            timestamps=stamps, intrinsics=TARTANAIR_INTRINSICS, image_size=image_size(frames[0]),
                            distortion=None, ground_truth=ground_truth)

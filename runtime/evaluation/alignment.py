@@ -33,13 +33,6 @@ class Similarity:
     def identity() -> Similarity:
         return Similarity(np.eye(3), np.zeros(3), 1.0)
 
-    def matrix(self) -> np.ndarray:
-        """(4, 4) Sim(3) matrix [sR | t]."""
-        m = np.eye(4)
-        m[:3, :3] = self.scale * self.rotation
-        m[:3, 3] = self.translation
-        return m
-
     def apply_points(self, points: np.ndarray) -> np.ndarray:
         """(N, 3) -> (N, 3)."""
         return self.scale * points @ self.rotation.T + self.translation

@@ -76,6 +76,10 @@ def test_kitti_layout_labelled_calib_and_gt_file(tmp_path):
     assert seq.intrinsics == (700.0, 710.0, 600.0, 180.0)  # image_0 -> P0
     assert seq.image_size == (6, 8) and seq.timestamps.tolist() == [0.0, 0.103, 0.207, 0.31]
     np.testing.assert_allclose(seq.ground_truth.poses, poses(4), atol=1e-8)
+    np.testing.assert_array_equal(seq.ground_truth.timestamps, seq.timestamps)
+    write_kitti(tmp_path / "short.txt", Trajectory(poses(3)))
+    with pytest.raises(DatasetError, match=r"short.txt: 3 poses for 4 frames"):
+        read_dataset(root, gt=tmp_path / "short.txt")
     write_images(root / "image_2", [f"{i:06d}.png" for i in range(4)])
     assert read_dataset(root, "kitti").intrinsics == (702.0, 712.0, 602.0, 182.0)  # image_2 -> P2
     (root / "times.txt").write_text("0.0\n0.1\n")

@@ -28,7 +28,7 @@ from mvoformer.runtime.preprocess import InputError  # noqa: E402
 log = logging.getLogger("mvoformer")
 
 IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".pgm", ".ppm")
-VIDEO_EXTENSIONS = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg", ".wmv", ".flv")
+DEFAULT_FPS = 30.0  # the rate of index / fps timestamps where neither --fps nor a video container gives one
 # After this many consecutive failed reads a video is taken to have ended (a truncated file).
 MAX_CONSECUTIVE_VIDEO_FAILURES = 25
 
@@ -63,7 +63,7 @@ def name_timestamps(paths: list[str], fps: float | None) -> list[float]:
                 return [v * 1e-9 for v in values]
             if all(b > a for a, b in zip(values, values[1:])):
                 return values  # seconds (TUM RGB-D)
-    rate = fps or 30.0
+    rate = fps or DEFAULT_FPS
     if fps is None:
         log.info("image names are not timestamps: using index / %g fps (set --fps)", rate)
     return [i / rate for i in range(len(paths))]
@@ -135,6 +135,11 @@ class FrameSource:
             raise InputError(f"{len(times)} timestamps for {len(paths)} images in {self.source}")
         self.paths, self.times, self.frame_count = paths, times, len(paths)
 
+    @property
+    def rate(self) -> float:
+        """Frames per second of index / rate timestamps: --fps, else the video container's, else DEFAULT_FPS."""
+        return self.fps or self.video_fps or DEFAULT_FPS
+
     def _wanted(self, i: int) -> bool:
         return i >= self.start and (i - self.start) % self.stride == 0
 
@@ -165,7 +170,7 @@ class FrameSource:
 
     def _video(self) -> Iterator[Frame]:
         cap = cv2.VideoCapture(self.source)
-        rate = self.fps or self.video_fps or 30.0
+        rate = self.rate
         decoded = 0
         i = 0
         failures = 0

@@ -14,12 +14,10 @@ from pathlib import Path
 import numpy as np
 
 from mvoformer.runtime.frames import FrameSource
-from mvoformer.runtime.preprocess import InputError, Intrinsics, parse_numbers
+from mvoformer.runtime.preprocess import InputError, Intrinsics, check_focal_lengths, parse_numbers
 from mvoformer.runtime.trajectory import Trajectory, read_trajectory
 
 log = logging.getLogger("mvoformer")
-
-DEFAULT_VIDEO_FPS = 30.0  # FrameSource's rate where neither --fps nor the container gives one
 
 
 @dataclass(frozen=True, eq=False)
@@ -55,12 +53,8 @@ class RunInput:
         if f.max_frames:
             indices = indices[:f.max_frames]
         if f.is_video:
-            return indices / frame_rate(f)
+            return indices / f.rate
         return np.asarray(f.times, dtype=np.float64)[indices]
-
-
-def frame_rate(frames: FrameSource) -> float:
-    return frames.fps or frames.video_fps or DEFAULT_VIDEO_FPS
 
 
 def parse_intrinsics(text: str | None) -> tuple[Intrinsics | None, tuple[float, ...] | None]:
@@ -79,9 +73,7 @@ def parse_intrinsics(text: str | None) -> tuple[Intrinsics | None, tuple[float, 
         k, dist = Intrinsics(*values[:4]), (tuple(values[4:]) or None)
     else:
         k, dist = Intrinsics(*parse_numbers(text, "--intrinsics", (4,))), None
-    if k.fx <= 0 or k.fy <= 0:
-        raise InputError(f"intrinsics: focal lengths must be positive, got fx={k.fx:g}, fy={k.fy:g}")
-    return k, dist
+    return check_focal_lengths(k), dist
 
 
 def parse_distortion(text: str | None) -> tuple[float, ...] | None:
@@ -93,7 +85,7 @@ def _stamp(gt: Trajectory, frames: FrameSource, where: str) -> Trajectory:
     if gt.timestamps is not None:
         return gt
     if frames.is_video:
-        stamps = np.arange(len(gt)) / frame_rate(frames)
+        stamps = np.arange(len(gt)) / frames.rate
     else:
         if len(gt) != frames.frame_count:
             raise InputError(f"{where}: {len(gt)} poses without timestamps for {frames.frame_count} frames "

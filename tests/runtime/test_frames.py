@@ -4,7 +4,7 @@ import cv2
 import numpy as np
 import pytest
 
-from mvoformer.runtime.frames import FrameSource, name_timestamps
+from mvoformer.runtime.frames import DEFAULT_FPS, FrameSource, name_timestamps
 from mvoformer.runtime.preprocess import InputError
 
 
@@ -29,6 +29,7 @@ def test_video_timestamps_from_container(tmp_path):
     assert len(frames) == len(src) == 8
     np.testing.assert_allclose([f.timestamp for f in frames], np.arange(8) / 10.0, atol=1e-9)
     assert frames[3].image.shape == (48, 64, 3)
+    assert src.rate == pytest.approx(10.0) and FrameSource(src.source, fps=4.0).rate == 4.0  # --fps wins
 
 
 def test_video_start_stride_max(tmp_path):
@@ -50,6 +51,7 @@ def test_counting_names_are_indices():
     assert name_timestamps(["1305031102.175304.png", "1305031102.211214.png"], None) == [1305031102.175304,
                                                                                           1305031102.211214]
     assert name_timestamps(["a.png", "b.png"], fps=4) == [0.0, 0.25]
+    assert name_timestamps(["a.png", "b.png"], None) == [0.0, 1 / DEFAULT_FPS]
 
 
 def test_glob_and_natural_order(tmp_path):

@@ -75,6 +75,15 @@ def test_grey_and_alpha_become_rgb():
     assert to_rgb_float(np.full((2, 2), 65535, np.uint16)).max() == pytest.approx(255.0)
 
 
+def test_bgr_becomes_rgb_exactly():
+    rng = np.random.default_rng(0)
+    for frame, scale in ((rng.integers(0, 256, (5, 7, 3), dtype=np.uint8), 1.0),
+                         (rng.integers(0, 65536, (5, 7, 3), dtype=np.uint16), 257.0)):
+        rgb = frame[:, :, ::-1].astype(np.float32) / scale
+        np.testing.assert_array_equal(to_rgb_float(frame), rgb)
+        np.testing.assert_array_equal(to_rgb_float(frame, bgr=False), rgb[:, :, ::-1])
+
+
 @pytest.mark.parametrize("text,msg", [("1,2,3", "needs 4"), ("a,b,c,d", "must be numbers"),
                                       ("1,2,3,inf", "finite")])
 def test_parse_errors(text, msg):

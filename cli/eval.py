@@ -51,11 +51,10 @@ def evaluate_files(
     config = EvaluationConfig(align=align, t_max_diff=t_max_diff, delta=delta, delta_unit=delta_unit,
                               tartanvo_scale=tartanvo_scale)
     comparison = compare(est_traj, gt_traj, config)
-    summary = comparison.summary()
+    summary = comparison.summary(per_frame=json_out is not None)  # the table ignores the per-frame part
     typer.echo(format_table(summary, str(est), str(gt)))
     if json_out is not None:
-        record = comparison.summary(per_frame=True)
-        record["est_file"], record["gt_file"] = str(est), str(gt)
+        record = dict(summary, est_file=str(est), gt_file=str(gt))
         json_out.write_text(json.dumps(record, indent=2) + "\n")
         typer.echo(f"results:       {json_out}")
     if plot is not None:

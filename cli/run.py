@@ -177,14 +177,14 @@ def _evaluate_and_plot(result, gt, gt_name: Optional[str], est_name: str, plot: 
     from mvoformer.runtime.trajectory import Trajectory
 
     est = Trajectory(np.stack(result.poses), np.array(result.timestamps), "camera")
-    comparison = None
+    comparison = summary = None
     if gt is not None:
         try:
             comparison = compare(est, gt, EvaluationConfig(t_max_diff=t_max_diff))
         except EvaluationError as error:
             typer.echo(f"evaluation:    not computed: {error}")
         else:
-            s = comparison.summary()
+            s = summary = comparison.summary()
             typer.echo(f"evaluation:    ATE rmse {s['ate']['rmse']:.4f} m after Sim(3) alignment "
                        f"(scale {s['alignment']['scale']:.4f}), {s['matched']} poses matched to {gt_name}")
             typer.echo("\n" + format_table(s, est_name, gt_name or "ground truth"))
@@ -192,7 +192,7 @@ def _evaluate_and_plot(result, gt, gt_name: Optional[str], est_name: str, plot: 
         from mvoformer.runtime.evaluation.plot import plot_trajectories
 
         if comparison is not None:
-            title = f"ATE rmse {comparison.summary()['ate']['rmse']:.4f} m (sim3, {len(comparison.ate)} poses)"
+            title = f"ATE rmse {summary['ate']['rmse']:.4f} m (sim3, {len(comparison.ate)} poses)"
             plot_trajectories(plot, comparison.gt.positions, [(Path(est_name).name, comparison.est_aligned.positions)],
                               title=title)
         else:

@@ -7,18 +7,10 @@ import json
 import cv2
 import numpy as np
 import pytest
-from typer.testing import CliRunner
 
 from mvoformer.cli.eval import app
 from mvoformer.runtime import geometry as G
 from mvoformer.runtime.trajectory import Trajectory, write_kitti, write_tum
-
-
-def make_runner() -> CliRunner:
-    try:
-        return CliRunner(mix_stderr=False)  # click < 8.2 mixes stderr into output by default
-    except TypeError:
-        return CliRunner()
 
 
 def circle(n: int, stamps_offset: float = 0.0) -> Trajectory:
@@ -38,9 +30,9 @@ def files(tmp_path):
     return tmp_path
 
 
-def test_table_json_and_plot(files):
+def test_table_json_and_plot(files, runner):
     out_json, out_png = files / "r.json", files / "p.png"
-    result = make_runner().invoke(app, [str(files / "est.txt"), str(files / "gt.txt"), "--json", str(out_json),
+    result = runner.invoke(app, [str(files / "est.txt"), str(files / "gt.txt"), "--json", str(out_json),
                                         "--plot", str(out_png)])
     assert result.exit_code == 0, result.output
     assert "matched:       200 pose pairs (by timestamp, max diff 0.01 s)" in result.stdout
@@ -54,10 +46,10 @@ def test_table_json_and_plot(files):
     assert img is not None and img.shape[2] == 3
 
 
-def test_options_change_the_evaluation(files):
-    runner = make_runner()
+def test_options_change_the_evaluation(files, runner):
     args = [str(files / "est.txt"), str(files / "gt.txt"), "--json", str(files / "r.json")]
-    runner.invoke(app, args + ["--align", "se3", "--delta", "5", "--delta-unit", "frames"])
+    result = runner.invoke(app, args + ["--align", "se3", "--delta", "5", "--delta-unit", "frames"])
+    assert result.exit_code == 0, result.output
     se3 = json.loads((files / "r.json").read_text())
     assert se3["alignment"]["method"] == "se3" and se3["ate"]["rmse"] > 1.0 and se3["rpe"]["pairs"] == 39
     result = runner.invoke(app, args + ["--tartanvo-scale", "--delta", "2", "--delta-unit", "m"])
@@ -65,18 +57,20 @@ def test_options_change_the_evaluation(files):
     scaled = json.loads((files / "r.json").read_text())
     assert scaled["tartanvo_scale"] and scaled["rpe"]["delta_unit"] == "m"
     result = runner.invoke(app, args + ["--t-max-diff", "0.0"])  # stamps equal: still all matched
-    assert json.loads((files / "r.json").read_text())["matched"] == 200
+    assert result.exit_code == 0, result.output
+    exact = json.loads((files / "r.json").read_text())  # this run's file, not the one above
+    assert exact["t_max_diff"] == 0.0 and exact["matched"] == 200
 
 
-def test_kitti_by_index(tmp_path):
+def test_kitti_by_index(tmp_path, runner):
     gt = circle(60)
     write_kitti(tmp_path / "gt.txt", gt)
     write_kitti(tmp_path / "est.txt", gt)
-    result = make_runner().invoke(app, [str(tmp_path / "est.txt"), str(tmp_path / "gt.txt"), "--format-gt", "kitti"])
+    result = runner.invoke(app, [str(tmp_path / "est.txt"), str(tmp_path / "gt.txt"), "--format-gt", "kitti"])
     assert result.exit_code == 0 and "(by index)" in result.stdout
 
 
-def test_dataset_folder_as_ground_truth(tmp_path):
+def test_dataset_folder_as_ground_truth(tmp_path, runner):
     """A TartanAir folder (NED poses, index stamps) against a camera-convention TUM estimate stamped by index."""
     root = tmp_path / "P001"
     (root / "image_left").mkdir(parents=True)
@@ -86,14 +80,14 @@ def test_dataset_folder_as_ground_truth(tmp_path):
     rows = G.poses_to_tum(G.camera_to_ned(gt_cam.poses))
     (root / "pose_left.txt").write_text("".join(" ".join(f"{v:.12f}" for v in r) + "\n" for r in rows))
     write_tum(tmp_path / "est.txt", Trajectory(gt_cam.poses, np.arange(30.0), "camera"))
-    result = make_runner().invoke(app, [str(tmp_path / "est.txt"), str(root), "--align", "none",
+    result = runner.invoke(app, [str(tmp_path / "est.txt"), str(root), "--align", "none",
                                         "--json", str(tmp_path / "r.json")])
     assert result.exit_code == 0, result.output
     record = json.loads((tmp_path / "r.json").read_text())
     assert record["matched"] == 30 and record["convention"] == "ned"
     assert record["ate"]["max"] < 1e-8 and record["rpe"]["trans"]["max"] < 1e-8
     (root / "pose_left.txt").unlink()
-    assert_one_line_error(make_runner().invoke(app, [str(tmp_path / "est.txt"), str(root)]), "has no ground truth")
+    assert_one_line_error(runner.invoke(app, [str(tmp_path / "est.txt"), str(root)]), "has no ground truth")
 
 
 def assert_one_line_error(result, *fragments):
@@ -105,8 +99,7 @@ def assert_one_line_error(result, *fragments):
         assert fragment in lines[0]
 
 
-def test_bad_inputs_are_one_line_errors(files):
-    runner = make_runner()
+def test_bad_inputs_are_one_line_errors(files, runner):
     est, gt = str(files / "est.txt"), str(files / "gt.txt")
     assert_one_line_error(runner.invoke(app, [str(files / "none.txt"), gt]), "none.txt: file not found")
     assert_one_line_error(runner.invoke(app, [est, gt, "--format-gt", "kitti"]),
@@ -124,9 +117,9 @@ def test_bad_inputs_are_one_line_errors(files):
     assert_one_line_error(runner.invoke(app, [est, gt, "--json", str(files / "no" / "r.json")]), "No such file")
 
 
-def test_reproduces_evo_on_kitti_00(shared_data):
+def test_reproduces_evo_on_kitti_00(shared_data, runner):
     d = shared_data / "evo"
-    result = make_runner().invoke(app, [str(d / "KITTI_00_ORB.txt"), str(d / "KITTI_00_gt.txt"), "--align", "se3",
+    result = runner.invoke(app, [str(d / "KITTI_00_ORB.txt"), str(d / "KITTI_00_gt.txt"), "--align", "se3",
                                         "--delta", "100", "--delta-unit", "m"])
     assert result.exit_code == 0, result.output
     ate = next(line for line in result.stdout.splitlines() if line.startswith("ATE (m)")).split()

@@ -15,7 +15,6 @@ pytest.importorskip("torch")
 pytest.importorskip("onnxscript")
 
 import torch  # noqa: E402
-from typer.testing import CliRunner  # noqa: E402
 
 from mvoformer.cli.export import DISPreset, SeaRAFTVariant, app  # noqa: E402
 from mvoformer.export.registry import example_intrinsics, textured_frames  # noqa: E402
@@ -38,15 +37,10 @@ def torch_threads():
         yield
 
 
-def make_runner() -> CliRunner:
-    try:
-        return CliRunner(mix_stderr=False)  # click < 8.2 mixes stderr into output by default
-    except TypeError:
-        return CliRunner()
-
-
-def run(*args: str):
-    return make_runner().invoke(app, [str(a) for a in args])
+@pytest.fixture
+def run(runner):
+    """``run(*args)``: mvo-export in-process on ``args`` (each one str()-ed)."""
+    return lambda *args: runner.invoke(app, [str(a) for a in args])
 
 
 def one_line_error(result, *fragments: str) -> None:
@@ -65,7 +59,7 @@ def checkpoints(tmp_path_factory):
                                   dino_inside=False)
 
 
-def test_cli_exports_a_model_directory_that_the_runtime_runs(tmp_path):
+def test_cli_exports_a_model_directory_that_the_runtime_runs(tmp_path, run):
     ck = write_tiny_checkpoints(tmp_path / "ck", Configuration.FLOW_ONLY, FlowSource.DIS)
     out = tmp_path / "model"
     out.mkdir()  # an empty directory is fine
@@ -99,7 +93,7 @@ def sea_raft_s(tmp_path_factory):
     return path
 
 
-def test_bad_inputs_get_one_line_and_exit_2(checkpoints, sea_raft_s, tmp_path):
+def test_bad_inputs_get_one_line_and_exit_2(checkpoints, sea_raft_s, tmp_path, run):
     out = ("--out", tmp_path / "never")
     dino = tmp_path / "dinov3_vits16plus.pth"
     torch.save(random_state_dict(VITS16PLUS), dino)

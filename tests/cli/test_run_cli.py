@@ -10,27 +10,14 @@ import sys
 import cv2
 import numpy as np
 import pytest
-from typer.testing import CliRunner
 
 from mvoformer.cli.eval import app as eval_app
-from mvoformer.cli.run import app
 from mvoformer.runtime import geometry as G
 from mvoformer.runtime.run_outputs import read_motions
 from mvoformer.runtime.trajectory import read_kitti, read_tartanair, read_tum
 
 FPS = 10.0
 FRAMES = 12
-
-
-def make_runner() -> CliRunner:
-    try:
-        return CliRunner(mix_stderr=False)  # click < 8.2 mixes stderr into output by default
-    except TypeError:
-        return CliRunner()
-
-
-def invoke(*args):
-    return make_runner().invoke(app, [str(a) for a in args])
 
 
 def ok(result):
@@ -78,8 +65,8 @@ def steps(poses):
     return np.linalg.norm(np.diff(poses[:, :3, 3], axis=0), axis=1)
 
 
-def test_help_lists_every_option():
-    result = ok(invoke("--help"))
+def test_help_lists_every_option(mvo_run):
+    result = ok(mvo_run("--help"))
     for option in ("--intrinsics", "--model", "--dataset", "--distortion", "--stride", "--start", "--max-frames",
                    "--fps", "--output", "--format", "--motions", "--plot", "--device", "--threads", "--gt", "--scale",
                    "--t-max-diff", "--resize"):
@@ -93,10 +80,10 @@ def test_import_loads_no_torch():
     assert out.stdout.strip() == "[]"
 
 
-def test_video_run(clip, model, tmp_path):
+def test_video_run(clip, model, tmp_path, mvo_run):
     video, k, _, _ = clip
     out, motions = tmp_path / "t.txt", tmp_path / "m.txt"
-    result = ok(invoke(video, "--intrinsics", k, "--model", model, "-o", out, "--motions", motions))
+    result = ok(mvo_run(video, "--intrinsics", k, "--model", model, "-o", out, "--motions", motions))
     lines = out.read_text().splitlines()
     header = [line for line in lines if line.startswith("#")]
     assert header[0].startswith("# mvo-run (mvoformer ")
@@ -129,43 +116,43 @@ def test_video_run(clip, model, tmp_path):
     assert result.stderr == ""  # no progress line in a short run off a terminal, no warning
 
 
-def test_folder_and_glob_give_the_video_poses(clip, model, tmp_path):
+def test_folder_and_glob_give_the_video_poses(clip, model, tmp_path, mvo_run):
     video, k, _, frames = clip
-    ok(invoke(video, "--intrinsics", k, "--model", model, "-o", tmp_path / "v.txt", "--motions", tmp_path / "vm.txt"))
-    ok(invoke(frames, "--intrinsics", k, "--model", model, "-o", tmp_path / "f.txt", "--fps", FPS,
+    ok(mvo_run(video, "--intrinsics", k, "--model", model, "-o", tmp_path / "v.txt", "--motions", tmp_path / "vm.txt"))
+    ok(mvo_run(frames, "--intrinsics", k, "--model", model, "-o", tmp_path / "f.txt", "--fps", FPS,
               "--motions", tmp_path / "fm.txt"))
-    ok(invoke(str(frames / "*.png"), "--intrinsics", k, "--model", model, "-o", tmp_path / "g.txt", "--fps", FPS))
+    ok(mvo_run(str(frames / "*.png"), "--intrinsics", k, "--model", model, "-o", tmp_path / "g.txt", "--fps", FPS))
     assert data_lines(tmp_path / "v.txt") == data_lines(tmp_path / "f.txt") == data_lines(tmp_path / "g.txt")
     assert data_lines(tmp_path / "vm.txt") == data_lines(tmp_path / "fm.txt")
     assert "(images, 160x120 frames" in (tmp_path / "f.txt").read_text()
 
 
-def test_default_output_is_the_input_name_in_the_current_folder(clip, model, tmp_path, monkeypatch):
+def test_default_output_is_the_input_name_in_the_current_folder(clip, model, tmp_path, monkeypatch, mvo_run):
     video, k, _, frames = clip
     monkeypatch.chdir(tmp_path)
-    result = ok(invoke(video, "--intrinsics", k, "--model", model))
+    result = ok(mvo_run(video, "--intrinsics", k, "--model", model))
     assert (tmp_path / "clip_traj.txt").is_file() and "trajectory:    clip_traj.txt" in result.stdout
-    ok(invoke(frames, "--intrinsics", k, "--model", model, "--fps", FPS))
+    ok(mvo_run(frames, "--intrinsics", k, "--model", model, "--fps", FPS))
     assert len(read_tum(tmp_path / "decoded_traj.txt")) == FRAMES
 
 
-def test_start_stride_max_frames_and_fps(clip, model, tmp_path):
+def test_start_stride_max_frames_and_fps(clip, model, tmp_path, mvo_run):
     video, k, _, _ = clip
-    ok(invoke(video, "--intrinsics", k, "--model", model, "-o", tmp_path / "a.txt", "--start", 1, "--stride", 2,
+    ok(mvo_run(video, "--intrinsics", k, "--model", model, "-o", tmp_path / "a.txt", "--start", 1, "--stride", 2,
               "--max-frames", 4))
     traj = read_tum(tmp_path / "a.txt")
     np.testing.assert_allclose(traj.timestamps, [0.1, 0.3, 0.5, 0.7], atol=1e-9)
     assert "start 1, stride 2" in (tmp_path / "a.txt").read_text()
-    ok(invoke(video, "--intrinsics", k, "--model", model, "-o", tmp_path / "b.txt", "--fps", 4))
+    ok(mvo_run(video, "--intrinsics", k, "--model", model, "-o", tmp_path / "b.txt", "--fps", 4))
     traj = read_tum(tmp_path / "b.txt")
     np.testing.assert_allclose(traj.timestamps, np.arange(FRAMES) / 4.0, atol=1e-9)
     assert "timestamps: video frame index / --fps" in (tmp_path / "b.txt").read_text()
 
 
-def test_formats_hold_the_same_poses(clip, model, tmp_path):
+def test_formats_hold_the_same_poses(clip, model, tmp_path, mvo_run):
     video, k, _, _ = clip
     for fmt in ("tum", "kitti", "tartanair"):
-        ok(invoke(video, "--intrinsics", k, "--model", model, "-o", tmp_path / f"{fmt}.txt", "--format", fmt))
+        ok(mvo_run(video, "--intrinsics", k, "--model", model, "-o", tmp_path / f"{fmt}.txt", "--format", fmt))
     tum = read_tum(tmp_path / "tum.txt")
     kitti = read_kitti(tmp_path / "kitti.txt")
     assert not (tmp_path / "kitti.txt").read_text().startswith("#")  # KITTI files have no comment syntax
@@ -177,12 +164,12 @@ def test_formats_hold_the_same_poses(clip, model, tmp_path):
     np.testing.assert_allclose(tartan.poses, G.camera_to_ned(tum.poses), atol=1e-7)
 
 
-def test_scale_unit_and_gt(clip, model, tmp_path):
+def test_scale_unit_and_gt(clip, model, tmp_path, mvo_run):
     video, k, gt, _ = clip
-    ok(invoke(video, "--intrinsics", k, "--model", model, "-o", tmp_path / "n.txt", "--motions", tmp_path / "n_m.txt"))
-    ok(invoke(video, "--intrinsics", k, "--model", model, "-o", tmp_path / "u.txt", "--scale", "unit"))
+    ok(mvo_run(video, "--intrinsics", k, "--model", model, "-o", tmp_path / "n.txt", "--motions", tmp_path / "n_m.txt"))
+    ok(mvo_run(video, "--intrinsics", k, "--model", model, "-o", tmp_path / "u.txt", "--scale", "unit"))
     np.testing.assert_allclose(steps(read_tum(tmp_path / "u.txt").poses), 1.0, atol=1e-7)
-    result = ok(invoke(video, "--intrinsics", k, "--model", model, "-o", tmp_path / "g.txt", "--scale", "gt",
+    result = ok(mvo_run(video, "--intrinsics", k, "--model", model, "-o", tmp_path / "g.txt", "--scale", "gt",
                        "--gt", gt, "--motions", tmp_path / "g_m.txt"))
     est = read_tum(tmp_path / "g.txt")
     np.testing.assert_allclose(steps(est.poses), steps(read_tum(gt).poses), atol=1e-7)
@@ -195,26 +182,28 @@ def test_scale_unit_and_gt(clip, model, tmp_path):
     assert "evaluation:    ATE rmse" in result.stdout and "ATE (m)" in result.stdout
 
 
-def test_evaluation_equals_mvo_eval_and_plot(clip, model, tmp_path):
+def test_evaluation_equals_mvo_eval_and_plot(clip, model, tmp_path, mvo_run, runner):
     video, k, gt, _ = clip
     out, png = tmp_path / "t.txt", tmp_path / "p.png"
-    result = ok(invoke(video, "--intrinsics", k, "--model", model, "-o", out, "--gt", gt, "--plot", png))
+    result = ok(mvo_run(video, "--intrinsics", k, "--model", model, "-o", out, "--gt", gt, "--plot", png))
     row = next(line for line in result.stdout.splitlines() if line.startswith("ATE (m)"))
-    reference = ok(make_runner().invoke(eval_app, [str(out), str(gt)]))
+    reference = ok(runner.invoke(eval_app, [str(out), str(gt)]))
     assert row == next(line for line in reference.stdout.splitlines() if line.startswith("ATE (m)"))
     assert f"{FRAMES} poses matched to {gt}" in result.stdout and f"plot:          {png}" in result.stdout
     image = cv2.imread(str(png))
     assert image.shape == (800, 900, 3) and (image < 128).any()
-    ok(invoke(video, "--intrinsics", k, "--model", model, "-o", out, "--plot", png, "--max-frames", 5))
-    assert cv2.imread(str(png)).shape == (800, 900, 3)  # without GT: the estimate alone
+    alone = tmp_path / "alone.png"  # a new file: the one above cannot pass for it
+    result = ok(mvo_run(video, "--intrinsics", k, "--model", model, "-o", out, "--plot", alone, "--max-frames", 5))
+    assert f"plot:          {alone}" in result.stdout and "evaluation:" not in result.stdout
+    assert cv2.imread(str(alone)).shape == (800, 900, 3)  # without GT: the estimate alone
 
 
-def test_resize_distortion_threads_device(tmp_path, model):
+def test_resize_distortion_threads_device(tmp_path, model, mvo_run):
     video, k = render(tmp_path / "big", frames=5, size=(240, 320))
     runs = {"cover": [], "official": ["--resize", "official"], "dist": ["--distortion", "0.05,-0.01,0,0"],
             "threads": ["--threads", "1", "--device", "cpu"]}
     for name, extra in runs.items():
-        ok(invoke(video, "--intrinsics", k, "--model", model, "-o", tmp_path / f"{name}.txt",
+        ok(mvo_run(video, "--intrinsics", k, "--model", model, "-o", tmp_path / f"{name}.txt",
                   "--motions", tmp_path / f"{name}_m.txt", *extra))
     motions = {name: read_motions(tmp_path / f"{name}_m.txt") for name in runs}
     assert not np.allclose(motions["official"], motions["cover"], atol=1e-6)  # a 320x240 crop vs a 0.53x downscale
@@ -222,7 +211,7 @@ def test_resize_distortion_threads_device(tmp_path, model):
     np.testing.assert_allclose(motions["threads"], motions["cover"], atol=1e-5)
     assert "resize: official" in (tmp_path / "official.txt").read_text()
     assert "distortion: 0.05,-0.01,0,0;" in (tmp_path / "dist.txt").read_text()
-    result = ok(invoke(video, "--intrinsics", k, "--model", model, "-o", tmp_path / "x.txt", "--device", "cuda"))
+    result = ok(mvo_run(video, "--intrinsics", k, "--model", model, "-o", tmp_path / "x.txt", "--device", "cuda"))
     import onnxruntime as ort
 
     if "CUDAExecutionProvider" not in ort.get_available_providers():
@@ -246,10 +235,10 @@ def kitti_folder(root, frames, k, gt):
     return root
 
 
-def test_dataset_folder(clip, model, tmp_path):
+def test_dataset_folder(clip, model, tmp_path, mvo_run):
     _, k, gt, frames = clip
     seq = kitti_folder(tmp_path / "05", frames, k, gt)
-    result = ok(invoke(seq, "--dataset", "kitti", "--model", model, "-o", tmp_path / "t.txt", "--scale", "gt"))
+    result = ok(mvo_run(seq, "--dataset", "kitti", "--model", model, "-o", tmp_path / "t.txt", "--scale", "gt"))
     est = read_tum(tmp_path / "t.txt")
     np.testing.assert_allclose(steps(est.poses), steps(read_tum(gt).poses), atol=1e-7)
     text = (tmp_path / "t.txt").read_text()
@@ -257,52 +246,52 @@ def test_dataset_folder(clip, model, tmp_path):
     assert f"intrinsics: fx {k.split(',')[0]} " in text
     assert f"poses matched to kitti dataset {seq}" in result.stdout
     # the folder's frames are the decoded video's: the same poses as the plain folder run
-    ok(invoke(frames, "--intrinsics", k, "--model", model, "-o", tmp_path / "f.txt", "--fps", FPS,
+    ok(mvo_run(frames, "--intrinsics", k, "--model", model, "-o", tmp_path / "f.txt", "--fps", FPS,
               "--scale", "gt", "--gt", gt))
     assert data_lines(tmp_path / "t.txt") == data_lines(tmp_path / "f.txt")
     # the official layout keeps poses outside the sequence folder: --gt names the file
     poses = (seq / "poses.txt").rename(tmp_path / "05.txt")
-    result = invoke(seq, "--dataset", "kitti", "--model", model, "--scale", "gt")
+    result = mvo_run(seq, "--dataset", "kitti", "--model", model, "--scale", "gt")
     assert result.exit_code == 2 and "--scale gt needs ground truth" in result.stderr
-    ok(invoke(seq, "--dataset", "kitti", "--model", model, "-o", tmp_path / "g.txt", "--scale", "gt", "--gt", poses))
+    ok(mvo_run(seq, "--dataset", "kitti", "--model", model, "-o", tmp_path / "g.txt", "--scale", "gt", "--gt", poses))
     assert data_lines(tmp_path / "g.txt") == data_lines(tmp_path / "t.txt")
 
 
-def test_real_kitti_clip(shared_data, model, tmp_path):
-    result = ok(invoke(shared_data / "kitti_seq1", "--dataset", "kitti", "--model", model, "-o", tmp_path / "k.txt",
+def test_real_kitti_clip(shared_data, model, tmp_path, mvo_run):
+    result = ok(mvo_run(shared_data / "kitti_seq1", "--dataset", "kitti", "--model", model, "-o", tmp_path / "k.txt",
                        "--scale", "gt", "--max-frames", 20, "--format", "kitti"))
     assert len(read_kitti(tmp_path / "k.txt")) == 20 and "20 poses matched" in result.stdout
 
 
-def test_real_euroc_clip_with_distortion(shared_data, model, tmp_path):
+def test_real_euroc_clip_with_distortion(shared_data, model, tmp_path, mvo_run):
     root = shared_data / "euroc_v101_micro"
-    result = ok(invoke(root, "--dataset", "euroc", "--model", model, "-o", tmp_path / "e.txt", "--stride", 3))
+    result = ok(mvo_run(root, "--dataset", "euroc", "--model", model, "-o", tmp_path / "e.txt", "--stride", 3))
     traj = read_tum(tmp_path / "e.txt")
     assert len(traj) == 32 and traj.timestamps[0] == pytest.approx(1403715273.262143, abs=1e-6)  # ns names -> s
     assert "distortion: -0.28340811,0.07395907," in (tmp_path / "e.txt").read_text()
     assert "32 poses matched to euroc dataset" in result.stdout
 
 
-def test_t_max_diff(clip, model, tmp_path):
+def test_t_max_diff(clip, model, tmp_path, mvo_run):
     video, k, gt, _ = clip
     late = tmp_path / "late.txt"  # the ground truth 20 ms late: beyond the default 10 ms
     late.write_text("".join(f"{float(r.split()[0]) + 0.02:.6f} {' '.join(r.split()[1:])}\n" for r in data_lines(gt)))
-    result = invoke(video, "--intrinsics", k, "--model", model, "-o", tmp_path / "t.txt", "--gt", late)
+    result = mvo_run(video, "--intrinsics", k, "--model", model, "-o", tmp_path / "t.txt", "--gt", late)
     assert result.exit_code == 2 and "no common timestamps within 0.01 s" in result.stderr
-    result = ok(invoke(video, "--intrinsics", k, "--model", model, "-o", tmp_path / "t.txt", "--gt", late,
+    result = ok(mvo_run(video, "--intrinsics", k, "--model", model, "-o", tmp_path / "t.txt", "--gt", late,
                        "--t-max-diff", 0.03, "--scale", "gt"))
     assert f"{FRAMES} pose pairs (by timestamp, max diff 0.03 s)" in result.stdout
     np.testing.assert_allclose(steps(read_tum(tmp_path / "t.txt").poses), steps(read_tum(gt).poses), atol=1e-7)
 
 
-def test_corrupt_frame_is_skipped_and_counted(clip, model, tmp_path):
+def test_corrupt_frame_is_skipped_and_counted(clip, model, tmp_path, mvo_run):
     _, k, _, frames = clip
     folder = tmp_path / "frames"
     folder.mkdir()
     for png in sorted(frames.glob("*.png")):
         (folder / png.name).write_bytes(png.read_bytes())
     (folder / "000004.png").write_bytes(b"\x89PNG broken")
-    result = ok(invoke(folder, "--intrinsics", k, "--model", model, "-o", tmp_path / "t.txt", "--fps", FPS))
+    result = ok(mvo_run(folder, "--intrinsics", k, "--model", model, "-o", tmp_path / "t.txt", "--fps", FPS))
     assert f"frames:        {FRAMES - 1} tracked, {FRAMES - 2} motions, 1 corrupt frame skipped" in result.stdout
     bad = folder / "000004.png"
     assert result.stderr.splitlines() == [f"warning: skipping {bad}: the file does not decode as an image"]
@@ -325,15 +314,15 @@ def mjpg_with_corrupt_frame(path, bad):
     return path
 
 
-def test_corrupt_video_frame_is_skipped(model, tmp_path):
+def test_corrupt_video_frame_is_skipped(model, tmp_path, mvo_run):
     video = mjpg_with_corrupt_frame(tmp_path / "v.avi", bad=3)
-    result = ok(invoke(video, "--intrinsics", "100,100,80,60", "--model", model, "-o", tmp_path / "t.txt"))
+    result = ok(mvo_run(video, "--intrinsics", "100,100,80,60", "--model", model, "-o", tmp_path / "t.txt"))
     assert "frames:        7 tracked, 6 motions, 1 corrupt frame skipped" in result.stdout
     assert f"warning: skipping frame 3 of {video}: it does not decode" in result.stderr
     np.testing.assert_allclose(read_tum(tmp_path / "t.txt").timestamps, [0, .1, .2, .4, .5, .6, .7], atol=1e-9)
 
 
-def test_interrupt_keeps_every_pose(clip, model, tmp_path, monkeypatch):
+def test_interrupt_keeps_every_pose(clip, model, tmp_path, monkeypatch, mvo_run):
     """A KeyboardInterrupt inside the loop (a second Ctrl-C) and a first SIGINT (finish the frame, stop)."""
     from mvoformer.runtime.odometry import Odometry
 
@@ -354,7 +343,7 @@ def test_interrupt_keeps_every_pose(clip, model, tmp_path, monkeypatch):
     for mode, poses in (("raise", 4), ("signal", 5)):
         calls.update(n=0, mode=mode)
         out, motions = tmp_path / f"{mode}.txt", tmp_path / f"{mode}_m.txt"
-        result = invoke(video, "--intrinsics", k, "--model", model, "-o", out, "--motions", motions)
+        result = mvo_run(video, "--intrinsics", k, "--model", model, "-o", out, "--motions", motions)
         assert result.exit_code == 130, (result.stdout, result.stderr)
         assert f"frames:        {poses} tracked, {poses - 1} motions, 0 corrupt frames skipped (interrupted)" \
                in result.stdout

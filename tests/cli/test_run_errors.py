@@ -9,23 +9,10 @@ import shutil
 import cv2
 import numpy as np
 import pytest
-from typer.testing import CliRunner
 
-from mvoformer.cli.run import app
 from mvoformer.runtime.trajectory import read_tum
 
 K = "100,100,80,60"  # for 160x120 frames
-
-
-def make_runner() -> CliRunner:
-    try:
-        return CliRunner(mix_stderr=False)  # click < 8.2 mixes stderr into output by default
-    except TypeError:
-        return CliRunner()
-
-
-def invoke(*args):
-    return make_runner().invoke(app, [str(a) for a in args])
 
 
 def assert_error(result, *fragments):
@@ -44,6 +31,15 @@ def textured(i, size=(120, 160)):
     rng = np.random.default_rng(0)
     base = cv2.resize(rng.integers(0, 255, (40, 60, 3), dtype=np.uint8), (260, 200), interpolation=cv2.INTER_CUBIC)
     return np.ascontiguousarray(base[20 + i:20 + i + size[0], 30 + 2 * i:30 + 2 * i + size[1]])
+
+
+def mjpg_video(path, n):
+    """An MJPG .avi of ``n`` textured 160x120 frames at 10 fps."""
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 10.0, (160, 120))
+    for i in range(n):
+        writer.write(textured(i))
+    writer.release()
+    return path
 
 
 def image_folder(folder, n=6, size=(120, 160)):
@@ -76,45 +72,41 @@ def fake_model(tmp_path):
 # ------------------------------------------------------------------------ input, found before any model work
 
 
-def test_missing_and_unreadable_input(tmp_path, fake_model):
-    assert_error(invoke(tmp_path / "none.mp4", "--intrinsics", K, "--model", fake_model), "input not found")
+def test_missing_and_unreadable_input(tmp_path, fake_model, mvo_run):
+    assert_error(mvo_run(tmp_path / "none.mp4", "--intrinsics", K, "--model", fake_model), "input not found")
     (tmp_path / "junk.mp4").write_bytes(b"garbage" * 100)
-    assert_error(invoke(tmp_path / "junk.mp4", "--intrinsics", K, "--model", fake_model), "cannot open video")
+    assert_error(mvo_run(tmp_path / "junk.mp4", "--intrinsics", K, "--model", fake_model), "cannot open video")
     (tmp_path / "empty").mkdir()
-    assert_error(invoke(tmp_path / "empty", "--intrinsics", K, "--model", fake_model), "no images")
-    assert_error(invoke(str(tmp_path / "*.png"), "--intrinsics", K, "--model", fake_model), "no image files match")
+    assert_error(mvo_run(tmp_path / "empty", "--intrinsics", K, "--model", fake_model), "no images")
+    assert_error(mvo_run(str(tmp_path / "*.png"), "--intrinsics", K, "--model", fake_model), "no image files match")
     cv2.imwrite(str(tmp_path / "one.png"), textured(0))
-    assert_error(invoke(tmp_path / "one.png", "--intrinsics", K, "--model", fake_model), "is a single image")
+    assert_error(mvo_run(tmp_path / "one.png", "--intrinsics", K, "--model", fake_model), "is a single image")
 
 
-def test_video_without_decodable_frames(tmp_path, model):
-    path = tmp_path / "v.avi"
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 10.0, (160, 120))
-    for i in range(4):
-        writer.write(textured(i))
-    writer.release()
+def test_video_without_decodable_frames(tmp_path, model, mvo_run):
+    path = mjpg_video(tmp_path / "v.avi", 4)
     data = bytearray(path.read_bytes())
     soi = [i for i in range(len(data) - 1) if data[i] == 0xFF and data[i + 1] == 0xD8]
     for a, b in zip(soi, soi[1:] + [soi[-1] + (soi[-1] - soi[-2])]):
         data[a:b - 8] = bytes(b - 8 - a)  # every frame's JPEG data zeroed
     path.write_bytes(bytes(data))
-    result = assert_error(invoke(path, "--intrinsics", K, "--model", model, "-o", tmp_path / "t.txt"),
+    result = assert_error(mvo_run(path, "--intrinsics", K, "--model", model, "-o", tmp_path / "t.txt"),
                           f"video {path} has no decodable frames")
     assert result.stderr.count("warning: skipping frame") == 4
     assert not (tmp_path / "t.txt").exists()
 
 
-def test_fewer_than_two_frames(tmp_path, model, fake_model):
+def test_fewer_than_two_frames(tmp_path, model, fake_model, mvo_run):
     one = image_folder(tmp_path / "one", n=1)
-    assert_error(invoke(one, "--intrinsics", K, "--model", fake_model), "fewer than two frames", "gives 1 of 1")
+    assert_error(mvo_run(one, "--intrinsics", K, "--model", fake_model), "fewer than two frames", "gives 1 of 1")
     two = image_folder(tmp_path / "two", n=3)
-    assert_error(invoke(two, "--intrinsics", K, "--model", fake_model, "--max-frames", 1),
+    assert_error(mvo_run(two, "--intrinsics", K, "--model", fake_model, "--max-frames", 1),
                  "fewer than two frames", "--max-frames 1")
-    assert_error(invoke(two, "--intrinsics", K, "--model", fake_model, "--start", 2), "fewer than two frames")
+    assert_error(mvo_run(two, "--intrinsics", K, "--model", fake_model, "--start", 2), "fewer than two frames")
     # known only once decoded: of two files one is corrupt; the one pose is kept in a valid file
     (two / "000002.png").unlink()
     (two / "000001.png").write_bytes(b"broken")
-    result = assert_error(invoke(two, "--intrinsics", K, "--model", model, "-o", tmp_path / "t.txt"),
+    result = assert_error(mvo_run(two, "--intrinsics", K, "--model", model, "-o", tmp_path / "t.txt"),
                           "fewer than two frames of", "holds 1 pose")
     assert "1 tracked, 0 motions, 1 corrupt frame skipped" in result.stdout
     assert len(read_tum(tmp_path / "t.txt")) == 1
@@ -128,12 +120,12 @@ def test_fewer_than_two_frames(tmp_path, model, fake_model):
     ("0,100,80,60", "focal lengths must be positive, got fx=0"),
     ("100,-5,80,60", "fy=-5"),
 ])
-def test_malformed_intrinsics(frames, fake_model, text, fragment):
-    assert_error(invoke(frames, "--intrinsics", text, "--model", fake_model), fragment)
+def test_malformed_intrinsics(frames, fake_model, text, fragment, mvo_run):
+    assert_error(mvo_run(frames, "--intrinsics", text, "--model", fake_model), fragment)
 
 
 @pytest.mark.parametrize("text", ["100,100,500,60", "100,100,80,-1", "100,100,-0.5,60", "100,100,80,120.5"])
-def test_principal_point_checked_against_the_first_frame(frames, model, text, tmp_path, monkeypatch):
+def test_principal_point_checked_against_the_first_frame(frames, model, text, tmp_path, monkeypatch, mvo_run):
     from mvoformer.runtime import run_loop
 
     def no_sessions(*args, **kwargs):
@@ -141,14 +133,14 @@ def test_principal_point_checked_against_the_first_frame(frames, model, text, tm
 
     monkeypatch.setattr(run_loop, "open_odometry", no_sessions)
     cx, cy = text.split(",")[2:]
-    assert_error(invoke(frames, "--intrinsics", text, "--model", model, "-o", tmp_path / "t.txt"),
+    assert_error(mvo_run(frames, "--intrinsics", text, "--model", model, "-o", tmp_path / "t.txt"),
                  f"principal point ({float(cx):g}, {float(cy):g}) lies outside the 160x120 image")
     assert not (tmp_path / "t.txt").exists()
 
 
-def test_missing_intrinsics_and_bad_distortion(frames, fake_model):
-    assert_error(invoke(frames, "--model", fake_model), "--intrinsics fx,fy,cx,cy is required")
-    assert_error(invoke(frames, "--intrinsics", K, "--distortion", "0.1,0.2,0", "--model", fake_model),
+def test_missing_intrinsics_and_bad_distortion(frames, fake_model, mvo_run):
+    assert_error(mvo_run(frames, "--model", fake_model), "--intrinsics fx,fy,cx,cy is required")
+    assert_error(mvo_run(frames, "--intrinsics", K, "--distortion", "0.1,0.2,0", "--model", fake_model),
                  "--distortion needs 4 or 5 comma-separated numbers, got 3")
 
 
@@ -159,13 +151,13 @@ def test_missing_intrinsics_and_bad_distortion(frames, fake_model):
     (["--fps", "0"], "--fps must be positive"),
     (["--threads", "0"], "--threads must be at least 1"),
 ])
-def test_bad_numbers(frames, fake_model, args, fragment):
-    assert_error(invoke(frames, "--intrinsics", K, "--model", fake_model, *args), fragment)
+def test_bad_numbers(frames, fake_model, args, fragment, mvo_run):
+    assert_error(mvo_run(frames, "--intrinsics", K, "--model", fake_model, *args), fragment)
 
 
-def test_dataset_errors(tmp_path, frames, fake_model):
-    assert_error(invoke(frames, "--dataset", "kitti", "--model", fake_model), "image_2", "missing")
-    assert_error(invoke(tmp_path / "nothing", "--dataset", "tum", "--model", fake_model), "missing (dataset folder)")
+def test_dataset_errors(tmp_path, frames, fake_model, mvo_run):
+    assert_error(mvo_run(frames, "--dataset", "kitti", "--model", fake_model), "image_2", "missing")
+    assert_error(mvo_run(tmp_path / "nothing", "--dataset", "tum", "--model", fake_model), "missing (dataset folder)")
 
 
 # ------------------------------------------------------------------------ ground truth
@@ -176,32 +168,32 @@ def write_gt(path, stamps):
     return path
 
 
-def test_scale_gt_without_ground_truth(frames, fake_model):
-    assert_error(invoke(frames, "--intrinsics", K, "--model", fake_model, "--scale", "gt"),
+def test_scale_gt_without_ground_truth(frames, fake_model, mvo_run):
+    assert_error(mvo_run(frames, "--intrinsics", K, "--model", fake_model, "--scale", "gt"),
                  "--scale gt needs ground truth")
 
 
-def test_ground_truth_without_common_timestamps(frames, fake_model, tmp_path):
+def test_ground_truth_without_common_timestamps(frames, fake_model, tmp_path, mvo_run):
     gt = write_gt(tmp_path / "gt.txt", 1000.0 + np.arange(6) / 30.0)
-    assert_error(invoke(frames, "--intrinsics", K, "--model", fake_model, "--gt", gt),
+    assert_error(mvo_run(frames, "--intrinsics", K, "--model", fake_model, "--gt", gt),
                  "no common timestamps within 0.01 s", "the frames span [0.000000, 0.166667] s",
                  "the ground truth [1000.000000, 1000.166667] s")
     gt = write_gt(tmp_path / "gt1.txt", [0.0, 5.0, 6.0])
-    assert_error(invoke(frames, "--intrinsics", K, "--model", fake_model, "--gt", gt, "--scale", "gt"),
+    assert_error(mvo_run(frames, "--intrinsics", K, "--model", fake_model, "--gt", gt, "--scale", "gt"),
                  "only one common timestamp")
     (tmp_path / "bad.txt").write_text("1 2 3\n")
-    assert_error(invoke(frames, "--intrinsics", K, "--model", fake_model, "--gt", tmp_path / "bad.txt"),
+    assert_error(mvo_run(frames, "--intrinsics", K, "--model", fake_model, "--gt", tmp_path / "bad.txt"),
                  "cannot tell the format")
     kitti = tmp_path / "k.txt"
     kitti.write_text("1 0 0 0 0 1 0 0 0 0 1 0\n" * 4)  # by index: 4 poses for 6 frames
-    assert_error(invoke(frames, "--intrinsics", K, "--model", fake_model, "--gt", kitti),
+    assert_error(mvo_run(frames, "--intrinsics", K, "--model", fake_model, "--gt", kitti),
                  "4 poses without timestamps for 6 frames")
 
 
 # ------------------------------------------------------------------------ outputs, checked before any work
 
 
-def test_unwritable_outputs_fail_before_any_work(frames, model, tmp_path):
+def test_unwritable_outputs_fail_before_any_work(frames, model, tmp_path, mvo_run):
     previous = tmp_path / "old.txt"
     previous.write_text("an earlier result\n")
     base = [frames, "--intrinsics", K, "--model", model]
@@ -215,66 +207,62 @@ def test_unwritable_outputs_fail_before_any_work(frames, model, tmp_path):
         (["-o", previous, "--motions", previous], "--output and --motions are the same file"),
     ]
     for extra, *fragments in cases:
-        assert_error(invoke(*base, *extra), *fragments)
+        assert_error(mvo_run(*base, *extra), *fragments)
         assert previous.read_text() == "an earlier result\n"  # nothing opened: the old file is intact
     assert sorted(p.name for p in tmp_path.iterdir()) == ["frames", "old.txt"]
 
 
-def test_output_on_the_input_video(tmp_path, fake_model):
-    video = tmp_path / "v.avi"
-    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 10.0, (160, 120))
-    for i in range(3):
-        writer.write(textured(i))
-    writer.release()
+def test_output_on_the_input_video(tmp_path, fake_model, mvo_run):
+    video = mjpg_video(tmp_path / "v.avi", 3)
     size = video.stat().st_size
-    assert_error(invoke(video, "--intrinsics", K, "--model", fake_model, "-o", video), "--output", "is the input file")
+    assert_error(mvo_run(video, "--intrinsics", K, "--model", fake_model, "-o", video), "--output", "is the input file")
     assert video.stat().st_size == size
 
 
 # ------------------------------------------------------------------------ model directories
 
 
-def test_model_directory_errors(frames, model, tmp_path, monkeypatch):
+def test_model_directory_errors(frames, model, tmp_path, monkeypatch, mvo_run):
     base = [frames, "--intrinsics", K, "-o", tmp_path / "t.txt"]
-    assert_error(invoke(*base, "--model", tmp_path / "nowhere"), "model directory not found")
+    assert_error(mvo_run(*base, "--model", tmp_path / "nowhere"), "model directory not found")
     from mvoformer.runtime import model_dir
 
     monkeypatch.setattr(model_dir, "DEFAULT_MODEL_DIR", tmp_path / "assets" / "default")
-    assert_error(invoke(*base), "no --model given and the bundled default model is not installed")
+    assert_error(mvo_run(*base), "no --model given and the bundled default model is not installed")
 
     missing = shutil.copytree(model, tmp_path / "missing")
     (missing / "decoder.onnx").unlink()
-    assert_error(invoke(*base, "--model", missing), "graph file decoder.onnx is missing")
+    assert_error(mvo_run(*base, "--model", missing), "graph file decoder.onnx is missing")
 
     changed = shutil.copytree(model, tmp_path / "changed")
     with open(changed / "decoder.onnx", "ab") as f:
         f.write(b"\0")
-    assert_error(invoke(*base, "--model", changed), "sha256 differs from the manifest's")
+    assert_error(mvo_run(*base, "--model", changed), "sha256 differs from the manifest's")
 
     shapes = shutil.copytree(model, tmp_path / "shapes")
     manifest = json.loads((shapes / "manifest.json").read_text())
     manifest["graphs"]["decoder"]["inputs"]["flow"] = [1, 2, 64, 80]
     (shapes / "manifest.json").write_text(json.dumps(manifest))
-    assert_error(invoke(*base, "--model", shapes), "graph inputs", "do not match the manifest's")
+    assert_error(mvo_run(*base, "--model", shapes), "graph inputs", "do not match the manifest's")
 
     broken = shutil.copytree(model, tmp_path / "broken")
     (broken / "decoder.onnx").write_bytes(b"not a protobuf" * 10)
     manifest = json.loads((broken / "manifest.json").read_text())
     manifest["graphs"]["decoder"]["sha256"] = hashlib.sha256((broken / "decoder.onnx").read_bytes()).hexdigest()
     (broken / "manifest.json").write_text(json.dumps(manifest))
-    assert_error(invoke(*base, "--model", broken), "onnxruntime cannot load the model")
+    assert_error(mvo_run(*base, "--model", broken), "onnxruntime cannot load the model")
     assert not (tmp_path / "t.txt").exists()
 
 
 # ------------------------------------------------------------------------ mid-stream
 
 
-def test_frame_size_change_mid_stream_keeps_the_poses(tmp_path, model):
+def test_frame_size_change_mid_stream_keeps_the_poses(tmp_path, model, mvo_run):
     folder = image_folder(tmp_path / "frames", n=5)
     for i in range(5, 8):
         cv2.imwrite(str(folder / f"{i:06d}.png"), textured(i, size=(100, 150)))
     out, motions = tmp_path / "t.txt", tmp_path / "m.txt"
-    result = assert_error(invoke(folder, "--intrinsics", K, "--model", model, "-o", out, "--motions", motions),
+    result = assert_error(mvo_run(folder, "--intrinsics", K, "--model", model, "-o", out, "--motions", motions),
                           "frame size changed mid-stream: 150x100, the stream started at 160x120")
     assert "5 tracked, 4 motions, 0 corrupt frames skipped (stopped by an error)" in result.stdout
     assert len(read_tum(out)) == 5

@@ -6,9 +6,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
-from typer.testing import CliRunner
 
-from mvoformer.cli.run import app
 from mvoformer.runtime.preprocess import Intrinsics, intrinsics_layer
 from mvoformer.runtime.run_outputs import read_motions
 
@@ -21,18 +19,6 @@ from mvoformer.models.pipeline import TorchPipeline  # noqa: E402
 
 FRAMES = 6
 FPS = 10.0
-
-
-def make_runner() -> CliRunner:
-    try:
-        return CliRunner(mix_stderr=False)  # click < 8.2 mixes stderr into output by default
-    except TypeError:
-        return CliRunner()
-
-
-def run(*args) -> None:
-    result = make_runner().invoke(app, [str(a) for a in args])
-    assert result.exit_code == 0, (result.stdout, result.stderr)
 
 
 @pytest.fixture(scope="module")
@@ -71,14 +57,16 @@ def torch_motions(models, decoded: list[np.ndarray], k: Intrinsics) -> np.ndarra
     ("flow_only", "dis"),
     pytest.param("full", "sea_raft", marks=pytest.mark.slow),  # ~40 s on 2 cores, mostly the tiny export
 ])
-def test_motions_equal_torch_pipeline_and_runs_are_deterministic(clip, tmp_path, configuration, flow_source):
+def test_motions_equal_torch_pipeline_and_runs_are_deterministic(clip, tmp_path, configuration, flow_source,
+                                                                  mvo_run):
     video, folder, k, decoded = clip
     model = tiny_model_dir(tmp_path, configuration, flow_source)
     kk = ",".join(f"{v:.17g}" for v in k.as_tuple())
     for name, source, extra in (("video", video, []), ("folder", folder, ["--fps", FPS]),
                                 ("again", video, [])):
-        run(source, "--intrinsics", kk, "--model", model, "-o", tmp_path / f"{name}.txt",
-            "--motions", tmp_path / f"{name}_m.txt", "--device", "cpu", *extra)
+        result = mvo_run(source, "--intrinsics", kk, "--model", model, "-o", tmp_path / f"{name}.txt",
+                         "--motions", tmp_path / f"{name}_m.txt", "--device", "cpu", *extra)
+        assert result.exit_code == 0, (result.stdout, result.stderr)
     got = read_motions(tmp_path / "video_m.txt")
     expected = torch_motions(tiny_models(configuration, flow_source), decoded, k)
     p = parity(got, expected)

@@ -6,10 +6,9 @@ import json
 
 import numpy as np
 import pytest
-import torch
-from typer.testing import CliRunner
 
 from mvoformer.cli.train import app
+from mvoformer.models.training.reproducibility import torch_globals_kept
 from mvoformer.models.training.toy import write_toy_dataset
 
 RECIPE = """
@@ -29,22 +28,10 @@ device = "cpu"
 """
 
 
-def make_runner() -> CliRunner:
-    try:
-        return CliRunner(mix_stderr=False)  # click < 8.2 mixes stderr into output by default
-    except TypeError:
-        return CliRunner()
-
-
 @pytest.fixture(autouse=True)
 def restore_torch_globals():
-    threads, deterministic = torch.get_num_threads(), torch.are_deterministic_algorithms_enabled()
-    warn_only = torch.is_deterministic_algorithms_warn_only_enabled()
-    yield
-    torch.set_num_threads(threads)
-    if (torch.are_deterministic_algorithms_enabled(), torch.is_deterministic_algorithms_warn_only_enabled()) != (
-            deterministic, warn_only):
-        torch.use_deterministic_algorithms(deterministic, warn_only=warn_only)
+    with torch_globals_kept():
+        yield
 
 
 @pytest.fixture
@@ -55,15 +42,21 @@ def recipe(tmp_path):
     return path, root
 
 
-def fails(args, *words):
-    result = make_runner().invoke(app, [str(a) for a in args])
-    err = result.stderr.strip()
-    assert result.exit_code == 2, (result.exit_code, result.output, err)
-    assert err.startswith("error: ") and "\n" not in err and all(w in err for w in words), err
-    return err
+@pytest.fixture
+def fails(runner):
+    """``fails(args, *words)``: mvo-train on ``args`` exits 2 with one ``error:`` line holding every word."""
+
+    def check(args, *words):
+        result = runner.invoke(app, [str(a) for a in args])
+        err = result.stderr.strip()
+        assert result.exit_code == 2, (result.exit_code, result.output, err)
+        assert err.startswith("error: ") and "\n" not in err and all(w in err for w in words), err
+        return err
+
+    return check
 
 
-def test_bad_recipes(recipe, tmp_path):
+def test_bad_recipes(recipe, tmp_path, fails):
     path, root = recipe
     fails([], "give --config")
     fails(["--config", tmp_path / "nope.toml"], "no such config file", "default_model")
@@ -77,7 +70,7 @@ def test_bad_recipes(recipe, tmp_path):
     fails(["--config", path, "--precision", "fp8"], "run.precision must be one of")
 
 
-def test_bad_datasets_fail_before_training(recipe, tmp_path):
+def test_bad_datasets_fail_before_training(recipe, tmp_path, fails):
     path, root = recipe
     out = tmp_path / "out"
     fails(["--config", path, "--data", tmp_path / "missing", "--out", out], "no such folder", "missing")
@@ -92,15 +85,19 @@ def test_bad_datasets_fail_before_training(recipe, tmp_path):
     assert not out.exists()  # nothing was written: every check comes first
 
 
-def test_dry_run_budget_stop_and_resume(recipe, tmp_path):
+def test_dry_run_budget_stop_and_resume(recipe, tmp_path, runner, fails):
     path, _ = recipe
     out = tmp_path / "run"
-    result = make_runner().invoke(app, ["--config", str(path), "--dry-run"])
+    result = runner.invoke(app, ["--config", str(path), "--dry-run"])
     assert result.exit_code == 0 and "2 sequences, 10 pairs, 10 samples per epoch, 2 batches of 4" in result.stdout
-    result = make_runner().invoke(app, ["--config", str(path), "--out", str(out), "--max-minutes", "1e-9"])
+    err = fails(["--config", path, "--dry-run", "--batch-size", "11"], "10 samples per epoch, fewer than batch_size 11")
+    assert "last partial batch is dropped" in err  # the run's own check, before anything says "all checked"
+    result = runner.invoke(app, ["--config", str(path), "--dry-run", "--batch-size", "11"])
+    assert "all checked" not in result.stdout
+    result = runner.invoke(app, ["--config", str(path), "--out", str(out), "--max-minutes", "1e-9"])
     assert result.exit_code == 0, result.output
     assert "mvo-train --resume" in result.stdout and (out / "last.pt").is_file() and not (out / "final.pt").exists()
-    result = make_runner().invoke(app, ["--resume", str(out / "last.pt"), "--max-minutes", "0"])
+    result = runner.invoke(app, ["--resume", str(out / "last.pt"), "--max-minutes", "0"])
     assert result.exit_code == 0, result.output
     steps = [json.loads(line)["step"] for line in (out / "log.jsonl").read_text().splitlines()]
     assert steps == [1, 2, 3, 4] and (out / "final.pt").is_file()

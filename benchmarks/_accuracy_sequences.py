@@ -28,7 +28,7 @@ from mvoformer.models.synthetic.render import render
 from mvoformer.models.synthetic.sequence import SequenceSpec, plan_sequence
 from mvoformer.runtime import geometry as G
 from mvoformer.runtime.datasets import DatasetKind, read_dataset
-from mvoformer.runtime.evaluation.association import nearest_indices
+from mvoformer.runtime.evaluation.association import match_timestamps
 from mvoformer.runtime.evaluation.metrics import rotation_angles_deg
 from mvoformer.runtime.frames import FrameSource
 from mvoformer.runtime.trajectory import Convention, Trajectory
@@ -85,20 +85,16 @@ def load_shared(root: Path, clip: SharedClip, max_frames: int | None = None) -> 
     if seq.ground_truth is None:
         raise ValueError(f"{seq.root}: no ground truth")
     source = FrameSource.from_paths(seq.frames, seq.timestamps, max_frames=max_frames)
-    frames, stamps, indices = [], [], []
+    frames, stamps = [], []
     for frame in source:
         frames.append(frame.image)
         stamps.append(frame.timestamp)
-        indices.append(frame.index)
-    gt = seq.ground_truth
-    if gt.timestamps is None:  # by-index ground truth: one pose per source frame
-        gt = Trajectory(gt.poses[np.asarray(indices)], np.asarray(stamps), gt.convention)
     h, w = frames[0].shape[:2]
     info = {"source": str(seq.root), "dataset": clip.kind.value, "frames": len(frames), "skipped": source.skipped,
             "image_size": [h, w], "intrinsics": list(seq.intrinsics),
             "distortion": None if seq.distortion is None else list(seq.distortion)}
     return EvalSequence(clip.name, clip.name, tuple(frames), np.asarray(stamps, dtype=np.float64), seq.intrinsics,
-                        seq.intrinsics, gt, seq.distortion, clip.static, time.perf_counter() - t0, info)
+                        seq.intrinsics, seq.ground_truth, seq.distortion, clip.static, time.perf_counter() - t0, info)
 
 
 def synthetic_kind(i: int) -> MotionKind:
@@ -137,8 +133,7 @@ def gt_motion(gt: Trajectory, timestamps: np.ndarray, max_diff: float) -> dict:
     """Mean ground-truth translation (m) and rotation (deg) per frame over the frames that have a pose
     within ``max_diff`` s, the path length and the first-to-last displacement (m): what the estimated
     motion per frame is compared with."""
-    idx, dist = nearest_indices(timestamps, gt.timestamps)
-    poses = gt.poses[idx[dist <= max_diff]]
+    poses = gt.poses[match_timestamps(timestamps, gt.timestamps, max_diff)[1]]
     if len(poses) < 2:
         return {"matched": int(len(poses)), "mean_translation_m": None, "mean_rotation_deg": None,
                 "path_length_m": None, "displacement_m": None}

@@ -1,6 +1,6 @@
-"""Helpers every benchmark needs: provenance of a record, ground truth per frame.
+"""What every benchmark record carries: date, machine, commit and versions (style.md).
 
-numpy + OpenCV only (the runtime's dependencies), so the benchmarks run where the runtime does.
+The runtime's dependencies only (numpy, OpenCV, onnxruntime), so the benchmarks run where the runtime does.
 """
 
 from __future__ import annotations
@@ -8,15 +8,14 @@ from __future__ import annotations
 import datetime as dt
 import os
 import platform
+import shutil
+import subprocess
+from importlib.metadata import version
 from pathlib import Path
 
 import cv2
 import numpy as np
-
-from mvoformer.runtime.evaluation.association import nearest_indices
-from mvoformer.runtime.frames import Frame
-from mvoformer.runtime.preprocess import InputError
-from mvoformer.runtime.trajectory import Trajectory
+import onnxruntime
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -43,42 +42,37 @@ def git_commit(root: Path = ROOT) -> str | None:
     return None
 
 
+def cpu_model() -> str | None:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.lower().startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return None
+
+
+def gpu_model() -> str | None:
+    """The first NVIDIA GPU's name, or None where there is none (or no nvidia-smi)."""
+    if shutil.which("nvidia-smi") is None:
+        return None
+    try:
+        out = subprocess.run(["nvidia-smi", "--query-gpu=name", "--format=csv,noheader"], capture_output=True,
+                             text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip().splitlines()[0] if out.returncode == 0 and out.stdout.strip() else None
+
+
 def provenance() -> dict:
-    """Date, machine and commit of a benchmark record (style.md: every record carries them)."""
+    """Date, machine, commit and the runtime's versions of a benchmark record (style.md: every record
+    carries them); a benchmark adds what else it depends on (torch)."""
     return {
         "date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
         "machine": {"host": platform.node(), "platform": platform.platform(), "processor": platform.processor(),
-                    "cpus": os.cpu_count()},
+                    "cpus": os.cpu_count(), "cpu_model": cpu_model(), "gpu_model": gpu_model(),
+                    "machine": platform.machine()},
         "commit": git_commit(),
-        "versions": {"python": platform.python_version(), "numpy": np.__version__, "opencv": cv2.__version__},
+        "versions": {"python": platform.python_version(), "numpy": np.__version__, "opencv": cv2.__version__,
+                     "onnxruntime": onnxruntime.__version__, "mvoformer": version("mvoformer")},
     }
-
-
-class GroundTruthLookup:
-    """The ground-truth pose of a tracked frame: nearest timestamp within ``max_diff`` s (evo's rule), or
-    the frame's index in the source where the ground truth has no timestamps (KITTI, TartanAir files)."""
-
-    def __init__(self, gt: Trajectory, max_diff: float = 0.01):
-        self.gt, self.max_diff = gt, max_diff
-
-    def __call__(self, frame: Frame) -> np.ndarray:
-        """(4, 4) pose; an `InputError` naming the frame where the ground truth has none for it."""
-        if self.gt.timestamps is None:
-            if frame.index >= len(self.gt):
-                raise InputError(
-                    f"ground truth has {len(self.gt)} poses, no pose for frame {frame.index} ({frame.name})")
-            return self.gt.poses[frame.index]
-        idx, dist = nearest_indices(np.array([frame.timestamp]), self.gt.timestamps)
-        if dist[0] > self.max_diff:
-            raise InputError(f"no ground-truth pose within {self.max_diff:g} s of frame {frame.name} "
-                             f"(t = {frame.timestamp:.6f} s)")
-        return self.gt.poses[idx[0]]
-
-
-def ground_truth_on_frames(gt: Trajectory, indices: list[int], timestamps: np.ndarray) -> Trajectory:
-    """A by-index ground truth (KITTI, TartanAir files: one pose per source frame) picked at the tracked
-    frames' source ``indices`` and stamped with their ``timestamps``, so start/stride/skips still match."""
-    if indices and max(indices) >= len(gt):
-        raise InputError(f"ground truth has {len(gt)} poses but frame {max(indices)} was tracked "
-                         "(a by-index ground truth needs one pose per source frame)")
-    return Trajectory(gt.poses[np.asarray(indices, dtype=np.int64)], timestamps, gt.convention)

@@ -1,11 +1,8 @@
-"""Statistics, machine facts and the markdown table of benchmarks/fps.py (numpy only)."""
+"""Statistics, the load average and the markdown table of benchmarks/fps.py (numpy only)."""
 
 from __future__ import annotations
 
 import os
-import shutil
-import subprocess
-from pathlib import Path
 
 import numpy as np
 
@@ -56,28 +53,6 @@ def side_summary(steps: list, labels: dict[str, str], with_overhead: bool) -> di
     return {"end_to_end": stats(e2e), "fps": len(e2e) / sum(e2e), "fps_from_median": 1.0 / float(np.median(e2e)),
             "stages": {k: stats(v) for k, v in per_stage.items()},
             "per_pair_ms": [round(v * 1e3, 2) for v in e2e]}
-
-
-def cpu_model() -> str | None:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.lower().startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return None
-
-
-def gpu_model() -> str | None:
-    """The first NVIDIA GPU's name, or None where there is none (or no nvidia-smi)."""
-    if shutil.which("nvidia-smi") is None:
-        return None
-    try:
-        out = subprocess.run(["nvidia-smi", "--query-gpu=name", "--format=csv,noheader"], capture_output=True,
-                             text=True, timeout=10)
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return out.stdout.strip().splitlines()[0] if out.returncode == 0 and out.stdout.strip() else None
 
 
 def load_average() -> list[float] | None:

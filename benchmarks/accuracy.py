@@ -23,11 +23,9 @@ import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from importlib.metadata import version
 from typing import Optional
 
 import cv2
-import onnxruntime
 import typer
 
 from mvoformer.cli._errors import one_line_errors
@@ -154,7 +152,6 @@ def run_accuracy(opts: AccuracyOptions) -> dict:
     model_line = "the default model" if opts.model is None else f"model dir {spec.path.name}"
     rec = provenance()
     rec["benchmark"] = "accuracy"
-    rec["versions"].update(onnxruntime=onnxruntime.__version__, mvoformer=version("mvoformer"))
     rec["model"] = model_record(spec, opts.model is None)
     rec["protocol"] = {
         "methods": {"network": "runtime.Odometry, scale network (translation as predicted)",

@@ -39,21 +39,21 @@ import typer
 
 from mvoformer.cli._errors import one_line_errors
 from mvoformer.runtime import geometry as G
-from mvoformer.runtime.datasets import DatasetKind, DatasetSequence, read_dataset
+from mvoformer.runtime.datasets import DatasetKind, DatasetSequence
 from mvoformer.runtime.dis_flow import PRESETS, DISFlow, DISParams, grey_u8
-from mvoformer.runtime.evaluation import EvaluationConfig, EvaluationError, compare, evaluate, format_table
-from mvoformer.runtime.evaluation.metrics import rotation_errors_deg
-from mvoformer.runtime.evaluation.statistics import error_statistics
+from mvoformer.runtime.evaluation import EvaluationError, evaluate, format_table
 from mvoformer.runtime.frames import FrameSource
+from mvoformer.runtime.gt_steps import GroundTruthSteps, require_common_timestamps
 from mvoformer.runtime.odometry import Pose, StageTimes
 from mvoformer.runtime.pose_chain import PoseChain, ScaleMode
-from mvoformer.runtime.preprocess import InputError, Intrinsics, Preprocessor, ResizePolicy, parse_numbers
-from mvoformer.runtime.trajectory import Convention, Trajectory, TrajectoryFormat, TrajectoryWriter, read_trajectory
+from mvoformer.runtime.preprocess import InputError, Intrinsics, Preprocessor, ResizePolicy
+from mvoformer.runtime.run_inputs import open_input
+from mvoformer.runtime.trajectory import Convention, Trajectory, TrajectoryFormat, TrajectoryWriter
 
 try:  # imported as benchmarks.classical (tests, other benchmarks)
-    from benchmarks._common import GroundTruthLookup, ground_truth_on_frames, provenance
+    from benchmarks._common import provenance
 except ModuleNotFoundError:  # run as a script: benchmarks/ is sys.path[0]
-    from _common import GroundTruthLookup, ground_truth_on_frames, provenance
+    from _common import provenance
 
 METHOD = "classical: OpenCV DIS flow -> essential matrix (RANSAC family) -> recoverPose"
 MODEL_INPUT_SIZE = (480, 640)  # (height, width): the network's input, so both see identical frames
@@ -222,7 +222,6 @@ class ClassicalStats:
 
     frames: int = 0
     skipped: int = 0
-    indices: list[int] = field(default_factory=list)  # source index of every tracked frame (run_classical)
     seconds: float = 0.0  # wall time of the whole run, decoding included
     cpu_seconds: float = 0.0  # process CPU time of the run, all threads (steadier than wall on a shared machine)
     points: list[int] = field(default_factory=list)
@@ -333,7 +332,8 @@ class ClassicalVO:
         return Pose(ts, self.chain.step(motion, step_length), motion)
 
 
-def run_classical(source: DatasetSequence | str | Path, intrinsics: tuple[float, float, float, float] | None = None,
+def run_classical(source: DatasetSequence | FrameSource | str | Path,
+                  intrinsics: tuple[float, float, float, float] | None = None,
                   distortion: tuple[float, ...] | None = None, *, scale: ScaleMode | str = ScaleMode.NETWORK,
                   ground_truth: Trajectory | None = None, input_size: tuple[int, int] = MODEL_INPUT_SIZE,
                   dis: DISParams = DISParams(), config: ClassicalConfig = ClassicalConfig(), start: int = 0,
@@ -341,8 +341,11 @@ def run_classical(source: DatasetSequence | str | Path, intrinsics: tuple[float,
                   gt_max_diff: float = 0.01, on_pose: Callable[[Pose], None] | None = None,
                   ) -> tuple[Trajectory, np.ndarray, ClassicalStats]:
     """Track a whole sequence: a `DatasetSequence` (its intrinsics, distortion and ground truth unless
-    given) or a video / image folder / glob. Scale mode ``gt`` takes each step's length from the ground
-    truth (nearest timestamp within ``gt_max_diff`` s, or by frame index).
+    given), a `FrameSource` (start, stride, max_frames and fps are then its own) or a video / image folder /
+    glob. Scale mode ``gt`` takes each step's length from the ground truth as mvo-run does
+    (`runtime.gt_steps.GroundTruthSteps`: nearest timestamp within ``gt_max_diff`` s), so the ground truth
+    must carry timestamps on the frames' clock (`runtime.run_inputs.open_input` and the dataset readers
+    stamp a by-index one).
 
     Returns the trajectory (N poses, camera convention, the frames' timestamps), the raw motions
     (N-1, 6) NED and the run's `ClassicalStats`.
@@ -352,6 +355,8 @@ def run_classical(source: DatasetSequence | str | Path, intrinsics: tuple[float,
         distortion = distortion if distortion is not None else source.distortion
         ground_truth = ground_truth if ground_truth is not None else source.ground_truth
         frames = FrameSource.from_paths(source.frames, source.timestamps, start, stride, max_frames)
+    elif isinstance(source, FrameSource):
+        frames = source
     else:
         frames = FrameSource(str(source), fps=fps, start=start, stride=stride, max_frames=max_frames)
     if intrinsics is None:
@@ -359,19 +364,13 @@ def run_classical(source: DatasetSequence | str | Path, intrinsics: tuple[float,
     scale = ScaleMode(scale)
     if scale is ScaleMode.GT and ground_truth is None:
         raise InputError("scale mode 'gt' needs ground truth (--gt FILE, or a dataset folder that has it)")
-    lookup = GroundTruthLookup(ground_truth, gt_max_diff) if scale is ScaleMode.GT else None
+    steps = GroundTruthSteps(ground_truth, gt_max_diff) if scale is ScaleMode.GT else None
     vo = ClassicalVO(intrinsics, distortion, input_size, dis, scale, config=config)
     poses, stamps, motions = [], [], []
-    prev_gt = None
     t0, c0 = time.perf_counter(), time.process_time()
     for frame in frames:
-        step = None
-        if lookup is not None:
-            gt_pose = lookup(frame)
-            step = None if prev_gt is None else float(np.linalg.norm(gt_pose[:3, 3] - prev_gt[:3, 3]))
-            prev_gt = gt_pose
+        step = steps.length(stamps[-1], frame.timestamp) if steps is not None and stamps else None
         pose = vo.track(frame.image, frame.timestamp, step)
-        vo.stats.indices.append(frame.index)
         poses.append(pose.matrix)
         stamps.append(pose.timestamp)
         if pose.motion is not None:
@@ -417,16 +416,6 @@ def header_lines(scale: ScaleMode, config: ClassicalConfig, dis: DISParams, inpu
             "poses: camera-to-world, x right, y down, z forward"]
 
 
-def rotation_drift_deg(est: Trajectory, gt: Trajectory, t_max_diff: float) -> np.ndarray:
-    """(M,) orientation error of every matched frame with the first frames aligned: the angle of
-    (R_gt0^T R_gt_i)^T (R_est0^T R_est_i). Unlike the APE rotation after Umeyama, it does not depend on
-    a rotation fitted to positions, which is unconstrained about the path on a straight drive."""
-    c = compare(est, gt, EvaluationConfig(align="none", t_max_diff=t_max_diff))
-    rel = lambda p: np.transpose(p[:1, :3, :3], (0, 2, 1)) @ p[:, :3, :3]
-    return rotation_errors_deg(G.se3(rel(c.est.poses), np.zeros((len(c.est), 3))),
-                               G.se3(rel(c.gt.poses), np.zeros((len(c.gt), 3))))
-
-
 def motion_summary(motions: np.ndarray) -> dict:
     """Mean translation norm and rotation angle (deg) per step of (N, 6) motions."""
     if len(motions) == 0:
@@ -437,7 +426,7 @@ def motion_summary(motions: np.ndarray) -> dict:
 
 def evaluation_report(trajectory: Trajectory, gt: Trajectory, t_max_diff: float) -> tuple[str, dict]:
     """ATE with Sim(3) alignment, and with every step rescaled to the GT motion norm (TartanVO), RPE,
-    and the rotation drift with the first frames aligned. A part that cannot be computed (an estimate
+    and the orientation error without any position alignment. A part that cannot be computed (an estimate
     that never moves cannot be Sim(3)-aligned) is reported as such instead of stopping the rest."""
     parts = {
         "sim3": ("ATE, Sim(3) alignment",
@@ -456,15 +445,18 @@ def evaluation_report(trajectory: Trajectory, gt: Trajectory, t_max_diff: float)
             record[key] = {"error": str(error)}
             lines.append(f"not computed: {error}")
     lines.append("")
-    try:  # relative rotations need no alignment, so these exist even for an estimate that never moves
-        rpe = evaluate(trajectory, gt, align="none", t_max_diff=t_max_diff)["rpe"]
+    # Rotations need no position alignment (the orientation error aligns the orientations themselves), so
+    # these exist even for an estimate that never moves.
+    try:
+        unaligned = evaluate(trajectory, gt, align="none", t_max_diff=t_max_diff)
+        rpe = unaligned["rpe"]
         record["rotation_per_frame_deg"] = rot = rpe["rot_deg"] if rpe else None
-        drift = record["rotation_drift_deg"] = error_statistics(rotation_drift_deg(trajectory, gt, t_max_diff))
+        orientation = record["orientation_deg"] = unaligned["rotation_deg"]
         if rot is not None:
             lines.append(f"rotation error per frame (RPE rot, 1 frame, deg): mean {rot['mean']:.4f}, "
                          f"rmse {rot['rmse']:.4f}, max {rot['max']:.4f}")
-        lines.append(f"rotation drift (first frames aligned, deg):       mean {drift['mean']:.4f}, "
-                     f"rmse {drift['rmse']:.4f}, max {drift['max']:.4f}")
+        lines.append(f"orientation error (orientations aligned, deg):    mean {orientation['mean']:.4f}, "
+                     f"rmse {orientation['rmse']:.4f}, max {orientation['max']:.4f}")
     except EvaluationError as error:
         lines.append(f"rotation errors not computed: {error}")
     return "\n".join(lines), record
@@ -474,7 +466,8 @@ def evaluation_report(trajectory: Trajectory, gt: Trajectory, t_max_diff: float)
 @one_line_errors
 def main_command(
     input: str = typer.Argument(..., help="Video, image folder or glob; a dataset folder with --dataset."),
-    intrinsics: Optional[str] = typer.Option(None, "--intrinsics", help="fx,fy,cx,cy in pixels of the input frames."),
+    intrinsics: Optional[str] = typer.Option(None, "--intrinsics", help="fx,fy,cx,cy in pixels of the input frames, "
+                                             "or a calibration file 'fx fy cx cy [k1 k2 p1 p2 [k3]]'."),
     distortion: Optional[str] = typer.Option(None, "--distortion", help="k1,k2,p1,p2[,k3] (OpenCV radial-tangential)."),
     dataset: Optional[DatasetKind] = typer.Option(None, "--dataset", help="Read INPUT as a dataset sequence folder."),
     gt: Optional[Path] = typer.Option(None, "--gt", help="Ground-truth trajectory (TUM, KITTI, TartanAir, EuRoC csv)."),
@@ -498,16 +491,14 @@ def main_command(
     json_out: Optional[Path] = typer.Option(None, "--json", help="Write stats, evaluation and provenance as JSON."),
 ) -> None:
     """Track INPUT, write the trajectory, and print ATE / RPE when ground truth is available."""
-    k = parse_numbers(intrinsics, "--intrinsics", (4,)) if intrinsics else None
-    if k is not None and (k[0] <= 0 or k[1] <= 0):
-        raise InputError(f"--intrinsics: focal lengths must be positive, got fx={k[0]:g}, fy={k[1]:g}")
-    dist = parse_numbers(distortion, "--distortion", (4, 5)) if distortion else None
+    # mvo-run's input resolution: frames, calibration, and the ground truth stamped on the frames' clock.
+    src = open_input(input, dataset.value if dataset else None, intrinsics, distortion, gt, fps, start, stride,
+                     max_frames)
+    if src.ground_truth is not None:
+        require_common_timestamps(src.ground_truth, src.planned_timestamps(), t_max_diff, src.ground_truth_source)
     size = parse_size(input_size)
     config = ClassicalConfig(grid_step=grid_step, method=method, min_parallax=min_parallax)
     dis = DISParams(preset=dis_preset.value)
-    source: DatasetSequence | str = read_dataset(input, dataset, gt) if dataset is not None else input
-    ground_truth = source.ground_truth if isinstance(source, DatasetSequence) else (
-        read_trajectory(gt) if gt is not None else None)
 
     writer: list[TrajectoryWriter] = []  # opened at the first pose, once the frames and intrinsics are known good
 
@@ -519,8 +510,8 @@ def main_command(
 
     try:
         trajectory, motions, stats = run_classical(
-            source, k, dist, scale=scale, ground_truth=ground_truth, input_size=size, dis=dis, config=config,
-            start=start, stride=stride, max_frames=max_frames, fps=fps, gt_max_diff=t_max_diff, on_pose=write)
+            src.frames, src.intrinsics.as_tuple(), src.distortion, scale=scale, ground_truth=src.ground_truth,
+            input_size=size, dis=dis, config=config, gt_max_diff=t_max_diff, on_pose=write)
     finally:
         if writer:
             writer[0].close()
@@ -536,10 +527,8 @@ def main_command(
     record = {"method": METHOD, "input": str(input), "scale": scale.value, "config": asdict(config),
               "dis": dis.to_manifest(), "input_size": list(size), "stats": s, "motions": m,
               "provenance": provenance()}
-    if ground_truth is not None:
-        if ground_truth.timestamps is None:
-            ground_truth = ground_truth_on_frames(ground_truth, stats.indices, trajectory.timestamps)
-        text, record["evaluation"] = evaluation_report(trajectory, ground_truth, t_max_diff)
+    if src.ground_truth is not None:
+        text, record["evaluation"] = evaluation_report(trajectory, src.ground_truth, t_max_diff)
         typer.echo(text)
     if json_out is not None:
         json_out.write_text(json.dumps(record, indent=2) + "\n")

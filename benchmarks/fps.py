@@ -26,7 +26,6 @@ from __future__ import annotations
 import datetime as dt
 import json
 import os
-import platform
 import sys
 import tempfile
 import time
@@ -45,13 +44,13 @@ try:  # imported as benchmarks.fps (tests)
     from benchmarks import _fps_models as models_mod
     from benchmarks import _fps_report as report
     from benchmarks._common import ROOT, git_commit, provenance
-    from benchmarks._fps_ort import OrtSide
+    from benchmarks._fps_ort import OrtSide, peak_rss_mb
 except ModuleNotFoundError:  # run as a script: benchmarks/ is sys.path[0]
     import _fps_frames as frames_mod
     import _fps_models as models_mod
     import _fps_report as report
     from _common import ROOT, git_commit, provenance
-    from _fps_ort import OrtSide
+    from _fps_ort import OrtSide, peak_rss_mb
 
 RESULTS = ROOT / "benchmarks" / "results"
 TARGET_SPEEDUP = 1.5  # issue 6: ORT >= 1.5x faster per frame than the official-style torch pipeline
@@ -133,7 +132,7 @@ def run_benchmark(opts: FpsOptions) -> dict:
     record["machine"]["load_average"] = {"start": load_start, "timed": load_timed, "end_of_timing": load_after}
     record["parameters"] = {"torch": torch_params, "onnx_initializers": models_mod.onnx_initializer_counts(spec.graphs)}
     record["comparison"] = _compare(record, motions, torch_side is not None)
-    record["memory"] = {"main_process_peak_mb": _max_rss_mb(), "probes": {}}
+    record["memory"] = {"main_process_peak_mb": peak_rss_mb(), "probes": {}}
     if opts.probes:
         record["memory"]["probes"] = _probes(model_dir, sources if torch_side is not None else None, clip, opts,
                                              spec.input_size)
@@ -213,29 +212,10 @@ def _check_same_input(ort_side, torch_side, frame) -> None:
         raise RuntimeError("the two sides preprocess the frames differently")
 
 
-def _max_rss_mb() -> float:
-    import resource
-
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-
-
-def _versions() -> dict:
-    import onnxruntime
-
-    versions = {"onnxruntime": onnxruntime.__version__, "torch": None}
-    if "torch" in sys.modules:
-        versions["torch"] = sys.modules["torch"].__version__
-    from importlib.metadata import version
-
-    versions["mvoformer"] = version("mvoformer")
-    return versions
-
-
 def _record(opts: FpsOptions, spec, clip, source, random_model, ort_side, steps, order, notes) -> dict:
     rec = provenance()
     rec["benchmark"] = "fps"
-    rec["machine"].update(cpu_model=report.cpu_model(), gpu_model=report.gpu_model(), machine=platform.machine())
-    rec["versions"].update(_versions())
+    rec["versions"]["torch"] = sys.modules["torch"].__version__ if "torch" in sys.modules else None
     rec["source_digest"] = models_mod.source_digest()
     rec["threads"], rec["device"], rec["providers"] = opts.threads, opts.device, ort_side.providers
     graphs = spec.manifest["graphs"]

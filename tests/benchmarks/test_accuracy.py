@@ -4,10 +4,8 @@ smoke runs of the command on a tiny model (synthetic, and the shared KITTI clip 
 from __future__ import annotations
 
 import hashlib
-import importlib
 import json
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -19,12 +17,10 @@ from mvoformer.runtime import geometry as G
 from mvoformer.runtime.model_dir import load_model_dir
 from mvoformer.runtime.trajectory import Trajectory
 
-ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT))  # benchmarks/ is a folder of scripts, not an installed package
-accuracy = importlib.import_module("benchmarks.accuracy")
-methods = importlib.import_module("benchmarks._accuracy_methods")
-sequences = importlib.import_module("benchmarks._accuracy_sequences")
-report = importlib.import_module("benchmarks._accuracy_report")
+from benchmarks import _accuracy_methods as methods
+from benchmarks import _accuracy_report as report
+from benchmarks import _accuracy_sequences as sequences
+from benchmarks import accuracy
 
 SYN_SIZE, SYN_FRAMES = "128x160", 6
 

@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import importlib
 import json
-import sys
 from pathlib import Path
 
 import cv2
@@ -17,9 +15,7 @@ from mvoformer.runtime.datasets import read_dataset
 from mvoformer.runtime.evaluation import evaluate
 from mvoformer.runtime.trajectory import Trajectory, read_trajectory, write_kitti, write_tum
 
-ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT))  # benchmarks/ is a folder of scripts, not an installed package
-classical = importlib.import_module("benchmarks.classical")
+from benchmarks import classical
 
 # A corridor in camera-1 coordinates (x right, y down, z forward): (normal n, offset d) with n.X = d for
 # walls at x = +-2, floor y = 1.5, ceiling y = -1.5 and an end wall z = 8, each with two texture axes.
@@ -228,7 +224,7 @@ def test_gt_scale_mode_takes_the_ground_truth_step_lengths(textures, tmp_path):
     (["--intrinsics", "300,300,160"], "--intrinsics needs 4 comma-separated numbers"),
     (["--intrinsics", "-300,300,160,120"], "focal lengths must be positive"),
     (["--intrinsics", "300,300,160,120", "--scale", "gt"], "scale mode 'gt' needs ground truth"),
-    ([], "intrinsics fx,fy,cx,cy are required"),
+    ([], "--intrinsics fx,fy,cx,cy is required"),  # mvo-run's input resolution (runtime.run_inputs)
 ])
 def test_cli_one_line_errors(textures, tmp_path, args, message):
     make_clip(textures, tmp_path / "frames", n=2)

@@ -4,9 +4,7 @@ equality of the two sides' motions, and the torch side's stage timing leaving th
 from __future__ import annotations
 
 import hashlib
-import importlib
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -18,14 +16,12 @@ from mvoformer.export.registry import PIPELINE_MOTION_TOLERANCE
 from mvoformer.models.pipeline import TorchPipeline
 from mvoformer.models.sea_raft import raft as raft_module
 
-ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT))  # benchmarks/ is a folder of scripts, not an installed package
-fps = importlib.import_module("benchmarks.fps")
-report = importlib.import_module("benchmarks._fps_report")
-fps_torch = importlib.import_module("benchmarks._fps_torch")
-fps_frames = importlib.import_module("benchmarks._fps_frames")
-fps_models = importlib.import_module("benchmarks._fps_models")
-fps_ort = importlib.import_module("benchmarks._fps_ort")
+from benchmarks import _fps_frames as fps_frames
+from benchmarks import _fps_models as fps_models
+from benchmarks import _fps_ort as fps_ort
+from benchmarks import _fps_report as report
+from benchmarks import _fps_torch as fps_torch
+from benchmarks import fps
 
 PAIRS, WARMUP = 2, 1
 

@@ -8,7 +8,6 @@ every manifest fact but ``graphs`` (which holds the graphs' own hashes) as JSON-
 from __future__ import annotations
 
 import json
-from importlib import metadata
 from pathlib import Path
 from typing import Any
 
@@ -17,15 +16,7 @@ from mvoformer.export.sources import ExportModels
 from mvoformer.models.dinov3 import IMAGENET_MEAN, IMAGENET_STD, resize_policy
 from mvoformer.runtime.contract import (MANIFEST_FORMAT, MANIFEST_NAME, MANIFEST_VERSION, MOTION_FRAME, OPSET,
                                         Graph)
-
-PACKAGE = "mvoformer"
-
-
-def package_version() -> str:
-    try:
-        return metadata.version(PACKAGE)
-    except metadata.PackageNotFoundError:  # running from a checkout that is not installed
-        return "unknown"
+from mvoformer.runtime.version import package_version
 
 
 def token_grid(models: ExportModels, height: int, width: int) -> tuple[int, int] | None:

@@ -7,12 +7,14 @@ input size), so its inputs at run time follow the training distribution.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from enum import Enum
 
 import cv2
 import numpy as np
 
 PRESETS = {"ultrafast": cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST, "fast": cv2.DISOPTICAL_FLOW_PRESET_FAST,
            "medium": cv2.DISOPTICAL_FLOW_PRESET_MEDIUM}
+DISPreset = Enum("DISPreset", {name.upper(): name for name in PRESETS}, type=str)  # the commands' choices
 
 
 @dataclass(frozen=True)

@@ -23,11 +23,12 @@ os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")  # keep libav's own messag
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
-from mvoformer.runtime.preprocess import InputError  # noqa: E402
+from mvoformer.runtime.errors import InputError  # noqa: E402
 
 log = logging.getLogger("mvoformer")
 
-IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".pgm", ".ppm")
+# The one list of image suffixes (frame folders, globs and dataset folders): what OpenCV's imread decodes.
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".pgm", ".ppm")
 DEFAULT_FPS = 30.0  # the rate of index / fps timestamps where neither --fps nor a video container gives one
 # After this many consecutive failed reads a video is taken to have ended (a truncated file).
 MAX_CONSECUTIVE_VIDEO_FAILURES = 25
@@ -72,11 +73,11 @@ def name_timestamps(paths: list[str], fps: float | None) -> list[float]:
 def list_images(source: str) -> list[str]:
     """Image files of a folder or a glob pattern, in natural order."""
     if os.path.isdir(source):
-        paths = [os.path.join(source, f) for f in os.listdir(source) if f.lower().endswith(IMAGE_EXTENSIONS)]
+        paths = [os.path.join(source, f) for f in os.listdir(source) if f.lower().endswith(IMAGE_SUFFIXES)]
         if not paths:
-            raise InputError(f"no images ({', '.join(IMAGE_EXTENSIONS[:3])}, ...) in folder {source}")
+            raise InputError(f"no images ({', '.join(IMAGE_SUFFIXES[:3])}, ...) in folder {source}")
     else:
-        paths = [p for p in globlib.glob(source) if p.lower().endswith(IMAGE_EXTENSIONS)]
+        paths = [p for p in globlib.glob(source) if p.lower().endswith(IMAGE_SUFFIXES)]
         if not paths:
             raise InputError(f"no image files match {source}")
     return sorted(paths, key=_natural_key)
@@ -94,7 +95,7 @@ class FrameSource:
             raise InputError(f"input not found: {source}")
         self.is_video = not has_magic and os.path.isfile(source)
         if self.is_video:
-            if source.lower().endswith(IMAGE_EXTENSIONS):
+            if source.lower().endswith(IMAGE_SUFFIXES):
                 raise InputError(f"{source} is a single image: give a video, an image folder or a glob")
             cap = cv2.VideoCapture(source)
             if not cap.isOpened():

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from mvoformer.runtime.evaluation.association import NearestValues, match_timestamps, time_span
-from mvoformer.runtime.preprocess import InputError
+from mvoformer.runtime.errors import InputError
 from mvoformer.runtime.trajectory import Trajectory
 
 

@@ -21,59 +21,13 @@ from enum import Enum
 import cv2
 import numpy as np
 
+from mvoformer.runtime.camera import Intrinsics, check_intrinsics
+from mvoformer.runtime.errors import InputError
+
 
 class ResizePolicy(str, Enum):
     COVER = "cover"  # scale up or down so the target is covered, then centre-crop
     OFFICIAL = "official"  # upscale only when smaller (the official CropCenter)
-
-
-@dataclass(frozen=True)
-class Intrinsics:
-    fx: float
-    fy: float
-    cx: float
-    cy: float
-
-    def as_tuple(self) -> tuple[float, float, float, float]:
-        return (self.fx, self.fy, self.cx, self.cy)
-
-    def matrix(self) -> np.ndarray:
-        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
-
-
-class InputError(ValueError):
-    """Bad user input (intrinsics, distortion, frames); the message is one line for the CLI."""
-
-
-def parse_numbers(text: str, name: str, counts: tuple[int, ...]) -> tuple[float, ...]:
-    """'a,b,c' -> floats, with a one-line error naming ``name`` for a wrong count or a non-number."""
-    parts = [p for p in text.replace(" ", ",").split(",") if p]
-    want = " or ".join(str(c) for c in counts)
-    if len(parts) not in counts:
-        raise InputError(f"{name} needs {want} comma-separated numbers, got {len(parts)}: '{text}'")
-    try:
-        values = tuple(float(p) for p in parts)
-    except ValueError:
-        raise InputError(f"{name} must be numbers, got '{text}'") from None
-    if not all(np.isfinite(values)):
-        raise InputError(f"{name} must be finite numbers, got '{text}'")
-    return values
-
-
-def check_focal_lengths(k: Intrinsics) -> Intrinsics:
-    """Reject non-positive focal lengths (checked as soon as the intrinsics are given)."""
-    if k.fx <= 0 or k.fy <= 0:
-        raise InputError(f"intrinsics: focal lengths must be positive, got fx={k.fx:g}, fy={k.fy:g}")
-    return k
-
-
-def check_intrinsics(k: Intrinsics, width: int, height: int) -> Intrinsics:
-    """Reject intrinsics that cannot belong to a ``width x height`` image."""
-    check_focal_lengths(k)
-    if not (0 <= k.cx <= width and 0 <= k.cy <= height):
-        raise InputError(
-            f"intrinsics: principal point ({k.cx:g}, {k.cy:g}) lies outside the {width}x{height} image")
-    return k
 
 
 @dataclass(frozen=True)
@@ -166,7 +120,7 @@ class Preprocessor:
                  distortion: tuple[float, ...] | None = None, policy: ResizePolicy = ResizePolicy.COVER):
         h, w = src_size
         self.src_size = src_size
-        self.source_intrinsics = check_intrinsics(intrinsics, w, h)
+        check_intrinsics(intrinsics, w, h)
         self.undistort = Undistorter(intrinsics, distortion, src_size) if distortion else None
         self.crop = CropTransform.fit(src_size, dst_size, policy)
         self.intrinsics = self.crop.intrinsics(intrinsics)

@@ -49,6 +49,11 @@ class TrajectoryFormat(str, Enum):
     EUROC = "euroc"
 
 
+# The formats `TrajectoryWriter` writes (EuRoC csv is read-only): the commands' --format choices.
+OutputFormat = Enum("OutputFormat", {f.name: f.value for f in TrajectoryFormat if f is not TrajectoryFormat.EUROC},
+                    type=str)
+
+
 # A quaternion shorter than this cannot be normalised meaningfully (a zero row, a truncated file).
 _MIN_QUAT_NORM = 1e-6
 # KITTI rotation blocks are written with 6-9 digits; anything further from orthonormal is not a pose

@@ -1,4 +1,5 @@
-"""Pinhole intrinsics and random camera trajectories of three kinds (driving, hand-held, aerial).
+"""The pinhole camera of the synthetic scenes and random camera trajectories of three kinds (driving,
+hand-held, aerial).
 
 Conventions, used throughout the synthetic package:
 - Camera frame: x right, y down, z forward (OpenCV, KITTI). Poses are camera-to-world 4x4 matrices.
@@ -18,6 +19,8 @@ from enum import Enum
 
 import numpy as np
 
+from mvoformer.runtime.camera import Intrinsics
+
 
 class MotionKind(str, Enum):
     DRIVING = "driving"  # forward on the ground, ~1 m/frame at 10 Hz, yaw turns, small pitch/roll
@@ -26,27 +29,24 @@ class MotionKind(str, Enum):
 
 
 @dataclass(frozen=True)
-class Intrinsics:
-    fx: float
-    fy: float
-    cx: float
-    cy: float
+class PinholeCamera:
+    """A ``width`` x ``height`` pinhole camera with the runtime's `Intrinsics` (pixel-centre convention above)."""
+
+    intrinsics: Intrinsics
     width: int
     height: int
 
-    def as_row(self) -> np.ndarray:
-        """(4,) [fx, fy, cx, cy]."""
-        return np.array([self.fx, self.fy, self.cx, self.cy])
-
-    def scaled(self, factor: int) -> Intrinsics:
+    def scaled(self, factor: int) -> PinholeCamera:
         """The same camera sampled factor x finer (exact for the pixel-centre convention above)."""
-        return Intrinsics(self.fx * factor, self.fy * factor, self.cx * factor, self.cy * factor,
-                          self.width * factor, self.height * factor)
+        k = self.intrinsics
+        return PinholeCamera(Intrinsics(k.fx * factor, k.fy * factor, k.cx * factor, k.cy * factor),
+                             self.width * factor, self.height * factor)
 
     def ray_grid(self) -> np.ndarray:
         """(H, W, 3) camera-frame rays through the pixel centres, z = 1 (so ray length t is the depth)."""
-        u = (np.arange(self.width) + 0.5 - self.cx) / self.fx
-        v = (np.arange(self.height) + 0.5 - self.cy) / self.fy
+        k = self.intrinsics
+        u = (np.arange(self.width) + 0.5 - k.cx) / k.fx
+        v = (np.arange(self.height) + 0.5 - k.cy) / k.fy
         rays = np.empty((self.height, self.width, 3))
         rays[..., 0] = u[None, :]
         rays[..., 1] = v[:, None]
@@ -56,10 +56,11 @@ class Intrinsics:
     def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(N, 3) camera-frame points -> (N, 2) pixel index coordinates (u, v) and (N,) depths z.
         Points with z <= 0 get NaN coordinates."""
+        k = self.intrinsics
         z = points[:, 2]
         safe = np.where(z > 1e-9, z, np.nan)
-        uv = np.stack([self.fx * points[:, 0] / safe + self.cx - 0.5,
-                       self.fy * points[:, 1] / safe + self.cy - 0.5], axis=1)
+        uv = np.stack([k.fx * points[:, 0] / safe + k.cx - 0.5,
+                       k.fy * points[:, 1] / safe + k.cy - 0.5], axis=1)
         return uv, z
 
 
@@ -72,7 +73,7 @@ def rotate(points: np.ndarray, rot: np.ndarray) -> np.ndarray:
     return np.einsum("nj,ij->ni", points, rot)
 
 
-def random_intrinsics(rng: np.random.Generator, height: int, width: int) -> Intrinsics:
+def random_camera(rng: np.random.Generator, height: int, width: int) -> PinholeCamera:
     """Horizontal field of view 35..95 degrees (35: a KITTI frame cropped to 4:3), fy within 2 % of fx,
     principal point up to 4 % off centre."""
     hfov = np.deg2rad(rng.uniform(35.0, 95.0))
@@ -80,7 +81,7 @@ def random_intrinsics(rng: np.random.Generator, height: int, width: int) -> Intr
     fy = fx * rng.uniform(0.98, 1.02)
     cx = width / 2.0 + rng.uniform(-0.04, 0.04) * width
     cy = height / 2.0 + rng.uniform(-0.04, 0.04) * height
-    return Intrinsics(float(fx), float(fy), float(cx), float(cy), int(width), int(height))
+    return PinholeCamera(Intrinsics(float(fx), float(fy), float(cx), float(cy)), int(width), int(height))
 
 
 def look_rotation(yaw: np.ndarray, pitch: np.ndarray, roll: np.ndarray) -> np.ndarray:

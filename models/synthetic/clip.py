@@ -64,10 +64,10 @@ def render_clip(out_dir: Path, seed: int = 0, kind: MotionKind | str = MotionKin
         media.mkdir(exist_ok=True)
         for frame in iter_frames(plan):
             cv2.imwrite(str(media / f"{frame.index:06d}.png"), cv2.cvtColor(frame.image, cv2.COLOR_RGB2BGR))
-    write_intrinsics(out / "intrinsics.txt", plan.intrinsics)
+    write_intrinsics(out / "intrinsics.txt", plan.camera.intrinsics)
     write_pose_file(out / "groundtruth_tum.txt", plan.poses, TUM_HEADER, np.arange(n_frames) / fps)
     write_pose_file(out / "groundtruth_ned.txt", plan.poses_ned, NED_HEADER)
-    k = plan.intrinsics
+    k = plan.camera.intrinsics
     record = {"kind": MotionKind(kind).value, "seed": seed, "fps": fps, "frames": n_frames, "height": height,
               "width": width, "media": media.name, "intrinsics": [k.fx, k.fy, k.cx, k.cy],
               "groundtruth_tum": "groundtruth_tum.txt", "groundtruth_ned": "groundtruth_ned.txt"}

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .camera import Intrinsics, rotate
+from .camera import PinholeCamera, rotate
 from .render import NO_HIT, Surface, cast
 from .scene import Scene
 
@@ -31,7 +31,7 @@ def moved_points(scene: Scene, surf: Surface, frame: int) -> np.ndarray:
     return point.reshape(surf.point.shape)
 
 
-def exact_flow(scene: Scene, intr: Intrinsics, surf: Surface, pose_next: np.ndarray,
+def exact_flow(scene: Scene, camera: PinholeCamera, surf: Surface, pose_next: np.ndarray,
                frame: int) -> tuple[np.ndarray, np.ndarray]:
     """Flow from a view traced at ``frame`` to camera ``pose_next`` (camera-to-world) at ``frame + 1``.
 
@@ -40,7 +40,7 @@ def exact_flow(scene: Scene, intr: Intrinsics, surf: Surface, pose_next: np.ndar
     h, w = surf.depth.shape
     moved = moved_points(scene, surf, frame).reshape(-1, 3)
     cam = rotate(moved - pose_next[:3, 3], pose_next[:3, :3].T)  # (N, 3) in camera t + 1
-    uv, z = intr.project(cam)
+    uv, z = camera.project(cam)
     u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
     flow = uv - np.stack([u.ravel(), v.ravel()], 1)
     front = z > 1e-6
@@ -50,7 +50,7 @@ def exact_flow(scene: Scene, intr: Intrinsics, surf: Surface, pose_next: np.ndar
     idx = np.nonzero(inside)[0]
     if idx.size:
         origin = pose_next[:3, 3]
-        hits = cast(scene, frame + 1, origin, moved[idx] - origin, uv[idx], intr, pose_next, sky=False)
+        hits = cast(scene, frame + 1, origin, moved[idx] - origin, uv[idx], camera, pose_next, sky=False)
         # Rays aimed at the point itself (t = 1); anything met before it hides it. Sky points lie on
         # the sky box, which cast(sky=False) does not test, so only real geometry can occlude them.
         blocked = (hits.obj != NO_HIT) & (hits.t < 1.0 - VISIBLE_TOLERANCE)
@@ -58,12 +58,12 @@ def exact_flow(scene: Scene, intr: Intrinsics, surf: Surface, pose_next: np.ndar
     return flow.reshape(h, w, 2).astype(np.float32), valid.reshape(h, w)
 
 
-def flow_from_depth(depth: np.ndarray, intr: Intrinsics, relative: np.ndarray) -> np.ndarray:
+def flow_from_depth(depth: np.ndarray, camera: PinholeCamera, relative: np.ndarray) -> np.ndarray:
     """Flow of a static scene from its z-depth. depth (H, W); relative (4, 4) maps camera-t points to
     camera t + 1 (inv(P_{t+1}) @ P_t for camera-to-world poses P). Returns (H, W, 2) float64 pixels."""
     h, w = depth.shape
-    points = intr.ray_grid() * depth[..., None]  # (H, W, 3) camera t
+    points = camera.ray_grid() * depth[..., None]  # (H, W, 3) camera t
     moved = rotate(points.reshape(-1, 3), relative[:3, :3]) + relative[:3, 3]
-    uv, _ = intr.project(moved)
+    uv, _ = camera.project(moved)
     u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
     return (uv - np.stack([u.ravel(), v.ravel()], 1)).reshape(h, w, 2)

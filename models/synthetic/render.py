@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from .camera import Intrinsics, rotate
+from .camera import PinholeCamera, rotate
 from .scene import GROUND, SKY, TEX_AXES, Scene
 from .textures import TILE
 
@@ -50,7 +50,7 @@ class Surface:
     local: np.ndarray  # (H, W, 3) point in the object's frame (box frame; world for ground; sky-centred)
 
 
-def _box_windows(scene: Scene, frame: int, pose: np.ndarray, intr: Intrinsics) -> tuple[np.ndarray, np.ndarray]:
+def _box_windows(scene: Scene, frame: int, pose: np.ndarray, camera: PinholeCamera) -> tuple[np.ndarray, np.ndarray]:
     """Which boxes can be seen from a camera and the pixel rectangle each can cover.
 
     The box is clipped at the plane z = NEAR in front of the camera before projecting, so a box reaching
@@ -69,10 +69,11 @@ def _box_windows(scene: Scene, frame: int, pose: np.ndarray, intr: Intrinsics) -
     pts = np.concatenate([cam, cut], 1)  # (B, 20, 3)
     use = np.concatenate([cam[..., 2] >= NEAR, crosses], 1)  # (B, 20)
     z = np.where(use, np.maximum(pts[..., 2], NEAR), 1.0)
-    u = np.where(use, intr.fx * pts[..., 0] / z + intr.cx - 0.5, np.nan)
-    v = np.where(use, intr.fy * pts[..., 1] / z + intr.cy - 0.5, np.nan)
+    k = camera.intrinsics
+    u = np.where(use, k.fx * pts[..., 0] / z + k.cx - 0.5, np.nan)
+    v = np.where(use, k.fy * pts[..., 1] / z + k.cy - 0.5, np.nan)
     keep = use.any(1)
-    w, h = intr.width, intr.height
+    w, h = camera.width, camera.height
     with np.errstate(invalid="ignore"):
         u0, u1 = np.nanmin(np.where(keep[:, None], u, 0.0), 1), np.nanmax(np.where(keep[:, None], u, 0.0), 1)
         v0, v1 = np.nanmin(np.where(keep[:, None], v, 0.0), 1), np.nanmax(np.where(keep[:, None], v, 0.0), 1)
@@ -107,12 +108,12 @@ def _slab(o: np.ndarray, d: np.ndarray, half: np.ndarray) -> tuple[np.ndarray, n
     return hit, t_near, face
 
 
-def cast(scene: Scene, frame: int, origin: np.ndarray, dirs: np.ndarray, pix: np.ndarray, intr: Intrinsics,
+def cast(scene: Scene, frame: int, origin: np.ndarray, dirs: np.ndarray, pix: np.ndarray, camera: PinholeCamera,
          pose: np.ndarray, grid: bool = False, sky: bool = True) -> Hits:
     """Nearest hit of rays ``origin + t * dirs`` (t > 0) with the scene as it is at ``frame``.
 
     origin (3,) world; dirs (N, 3) world; pix (N, 2) the pixel (u, v) of each ray in the camera
-    ``pose`` (camera-to-world, centre = origin) with intrinsics ``intr``, used to cull boxes; with
+    ``pose`` (camera-to-world, centre = origin) seen by ``camera``, used to cull boxes; with
     grid=True the rays are that camera's full pixel grid in row-major order and pix is ignored.
     With sky=False rays that hit nothing keep t = inf and obj = NO_HIT.
     """
@@ -126,11 +127,11 @@ def cast(scene: Scene, frame: int, origin: np.ndarray, dirs: np.ndarray, pix: np
         down = (dirs[:, 1] > 0) & np.isfinite(tg)
         best_t[down] = tg[down]
         best_obj[down] = GROUND_ID
-    keep, win = _box_windows(scene, frame, pose, intr)
+    keep, win = _box_windows(scene, frame, pose, camera)
     rot, pos = scene.box_poses(frame)
     dirs_t = np.ascontiguousarray(dirs.T)  # (3, N): per-component gathers and arithmetic stay 1-D
     if grid:
-        index = np.arange(n).reshape(intr.height, intr.width)
+        index = np.arange(n).reshape(camera.height, camera.width)
     else:
         order = np.argsort(pix[:, 1], kind="stable")
         rows_sorted = pix[order, 1]
@@ -169,12 +170,12 @@ def cast(scene: Scene, frame: int, origin: np.ndarray, dirs: np.ndarray, pix: np
     return Hits(best_t, best_obj, best_face)
 
 
-def trace(scene: Scene, intr: Intrinsics, pose: np.ndarray, frame: int) -> Surface:
+def trace(scene: Scene, camera: PinholeCamera, pose: np.ndarray, frame: int) -> Surface:
     """Geometry at the pixel centres of camera ``pose`` (camera-to-world) at ``frame``."""
-    h, w = intr.height, intr.width
-    dirs = rotate(intr.ray_grid().reshape(-1, 3), pose[:3, :3])  # (H*W, 3) world, z = 1 in the camera
+    h, w = camera.height, camera.width
+    dirs = rotate(camera.ray_grid().reshape(-1, 3), pose[:3, :3])  # (H*W, 3) world, z = 1 in the camera
     origin = pose[:3, 3]
-    hits = cast(scene, frame, origin, dirs, np.empty((0, 2)), intr, pose, grid=True)
+    hits = cast(scene, frame, origin, dirs, np.empty((0, 2)), camera, pose, grid=True)
     point = origin + hits.t[:, None] * dirs
     local = point.copy()
     boxes = np.nonzero(hits.obj >= 0)[0]
@@ -204,7 +205,7 @@ def normals(scene: Scene, frame: int, obj: np.ndarray, face: np.ndarray) -> np.n
     return table[row, face]
 
 
-def shade(scene: Scene, surf: Surface, intr: Intrinsics, pose: np.ndarray, frame: int) -> np.ndarray:
+def shade(scene: Scene, surf: Surface, camera: PinholeCamera, pose: np.ndarray, frame: int) -> np.ndarray:
     """(H, W, 3) uint8 RGB image of a traced view."""
     h, w = surf.depth.shape
     obj, face = surf.obj.ravel(), surf.face.ravel()
@@ -229,7 +230,7 @@ def shade(scene: Scene, surf: Surface, intr: Intrinsics, pose: np.ndarray, frame
     cos = np.where(sky, 1.0, np.maximum(cos, 0.05))
     # Texels per pixel: depth / f across the view, stretched by 1/cos along the slant; the square root
     # of the stretch is a compromise between blur (full stretch) and aliasing (none).
-    f = 0.5 * (intr.fx + intr.fy)
+    f = 0.5 * (camera.intrinsics.fx + camera.intrinsics.fy)
     level = 0.5 * np.log2(np.maximum((surf.depth.ravel() / (f * texel)) ** 2 / cos, 1e-12))
     colour = scene.atlas.sample(scene.surf_texture[sid], tu, tv, level)
     light = scene.ambient + (1.0 - scene.ambient) * np.maximum(np.einsum("nj,j->n", normal, scene.sun), 0.0)
@@ -242,12 +243,12 @@ def shade(scene: Scene, surf: Surface, intr: Intrinsics, pose: np.ndarray, frame
     return np.clip(np.rint(colour), 0, 255).astype(np.uint8).reshape(h, w, 3)
 
 
-def render(scene: Scene, intr: Intrinsics, pose: np.ndarray, frame: int,
+def render(scene: Scene, camera: PinholeCamera, pose: np.ndarray, frame: int,
            supersample: int = 1) -> tuple[np.ndarray, Surface]:
     """Image (H, W, 3) uint8 RGB and the geometry at the output pixel centres."""
-    surf = trace(scene, intr, pose, frame)
+    surf = trace(scene, camera, pose, frame)
     if supersample <= 1:
-        return shade(scene, surf, intr, pose, frame), surf
-    fine = intr.scaled(supersample)
+        return shade(scene, surf, camera, pose, frame), surf
+    fine = camera.scaled(supersample)
     image = shade(scene, trace(scene, fine, pose, frame), fine, pose, frame)
-    return cv2.resize(image, (intr.width, intr.height), interpolation=cv2.INTER_AREA), surf
+    return cv2.resize(image, (camera.width, camera.height), interpolation=cv2.INTER_AREA), surf

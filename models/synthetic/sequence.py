@@ -13,7 +13,7 @@ import numpy as np
 
 from mvoformer.runtime.geometry import camera_to_ned
 
-from .camera import Intrinsics, MotionKind, make_trajectory, random_intrinsics
+from .camera import MotionKind, PinholeCamera, make_trajectory, random_camera
 from .flow import exact_flow
 from .render import render
 from .scene import Scene, make_scene
@@ -36,7 +36,7 @@ class SequenceSpec:
 @dataclass(frozen=True)
 class SequencePlan:
     spec: SequenceSpec
-    intrinsics: Intrinsics
+    camera: PinholeCamera
     poses: np.ndarray  # (N, 4, 4) camera-to-world, camera convention (x right, y down, z forward)
     scene: Scene
 
@@ -74,20 +74,20 @@ def plan_sequence(spec: SequenceSpec) -> SequencePlan:
     kind = MotionKind(spec.kind)
     # The kind is part of the seed, so that one seed gives unrelated scenes of different kinds.
     rng = np.random.default_rng([int(spec.seed), list(MotionKind).index(kind), 20260713])
-    intr = random_intrinsics(rng, spec.height, spec.width)
+    camera = random_camera(rng, spec.height, spec.width)
     poses = make_trajectory(rng, kind, spec.n_frames)
     scene = make_scene(rng, kind, poses)
-    return SequencePlan(spec, intr, poses, scene)
+    return SequencePlan(spec, camera, poses, scene)
 
 
 def iter_frames(plan: SequencePlan) -> Iterator[Frame]:
     """Render every frame and its flow to the next one, in order."""
     n = plan.spec.n_frames
     for i in range(n):
-        image, surf = render(plan.scene, plan.intrinsics, plan.poses[i], i, plan.spec.supersample)
+        image, surf = render(plan.scene, plan.camera, plan.poses[i], i, plan.spec.supersample)
         flow = valid = None
         if i + 1 < n:
-            flow, valid = exact_flow(plan.scene, plan.intrinsics, surf, plan.poses[i + 1], i)
+            flow, valid = exact_flow(plan.scene, plan.camera, surf, plan.poses[i + 1], i)
         yield Frame(i, image, surf.depth.astype(np.float32), plan.scene.is_moving(surf.obj), flow, valid)
 
 

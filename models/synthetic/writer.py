@@ -42,9 +42,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from mvoformer.runtime.camera import Intrinsics
 from mvoformer.runtime.geometry import poses_to_tum, tum_to_poses
 
-from .camera import Intrinsics, MotionKind
+from .camera import MotionKind
 from .sequence import SequencePlan, SequenceSpec, iter_frames, plan_sequence
 
 NED_HEADER = ("camera-to-world poses, TartanAir NED camera frame (x forward, y right, z down), world NED; "
@@ -108,7 +109,7 @@ def write_sequence(root: Path, plan: SequencePlan, name: str, split: str = "trai
             np.save(flow_dir / f"{stem}.npy", frame.flow)
             if masks:
                 np.save(root / f"{split}_mask" / name / f"{stem}.npy", frame.valid.astype(np.uint8))
-    write_intrinsics(img_dir / "intrinsics.txt", plan.intrinsics)
+    write_intrinsics(img_dir / "intrinsics.txt", plan.camera.intrinsics)
     write_pose_file(root / f"{split}_pose" / f"{name}.txt", plan.poses_ned, NED_HEADER)
     return img_dir
 
@@ -137,7 +138,7 @@ def write_dataset(root: Path, n_sequences: int, n_frames: int, sizes: Iterable[t
         name = sequence_name(i, kind)
         write_sequence(root, plan, name, split, depth, masks)
         names.append(name)
-        k = plan.intrinsics
+        k = plan.camera.intrinsics
         records.append({"name": name, "kind": kind.value, "seed": spec.seed, "frames": n_frames,
                         "height": height, "width": width, "fps": fps, "supersample": supersample,
                         "intrinsics": [k.fx, k.fy, k.cx, k.cy]})

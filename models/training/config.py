@@ -33,6 +33,7 @@ from types import NoneType, UnionType
 from typing import Any
 
 from mvoformer.models.mvoformer.config import MVOFormerConfig
+from mvoformer.runtime.contract import FlowSource
 from mvoformer.runtime.dis_flow import PRESETS as DIS_PRESETS
 from mvoformer.runtime.dis_flow import DISParams
 
@@ -41,10 +42,17 @@ class TrainConfigError(ValueError):
     """A training configuration that cannot be used; the one-line message names the key."""
 
 
-class FlowSource(str, Enum):
+class TrainingFlow(str, Enum):
+    """Where training reads each pair's flow; the trained model's flow source follows from it."""
+
     STORED = "stored"  # the .npy files in {split}_{flow_dir}/<seq>/ (GT flow, precomputed Sea-RAFT, ...)
     DIS = "dis"  # runtime.dis_flow on the images at the input size, computed once into a cache
     DIS_ONLINE = "dis_online"  # runtime.dis_flow on every augmented pair (what the network sees)
+
+    @property
+    def model_flow_source(self) -> FlowSource:
+        """The flow the exported model is fed at run time: stored flows stand for Sea-RAFT's."""
+        return FlowSource.SEA_RAFT if self is TrainingFlow.STORED else FlowSource.DIS
 
 
 class Precision(str, Enum):
@@ -54,7 +62,9 @@ class Precision(str, Enum):
     FP16 = "fp16"  # CUDA only, with a GradScaler (the official fallback)
 
 
-class Device(str, Enum):
+class TorchDevice(str, Enum):
+    """The torch device of training (`runtime.providers.Device` names onnxruntime's execution providers)."""
+
     AUTO = "auto"
     CPU = "cpu"
     CUDA = "cuda"
@@ -104,7 +114,7 @@ class DatasetSpec:
 class DataConfig:
     datasets: tuple[DatasetSpec, ...] = ()
     split: str = "train"  # folder prefix: {split}_img, {split}_pose, {split}_{flow_dir}
-    flow: FlowSource = FlowSource.STORED
+    flow: TrainingFlow = TrainingFlow.STORED
     flow_dir: str = "flow_sea"  # stored flows live in {split}_{flow_dir}/<seq>/*.npy
     dis: DISParams = DISParams()  # DIS settings of flow = "dis" / "dis_online" (runtime.dis_flow)
     cache_dir: str = ""  # DIS flow cache; "" = <out>/dis_cache
@@ -173,7 +183,7 @@ class ScheduleConfig:
 class RunConfig:
     """How and where a run executes; the only section a resumed run may change."""
 
-    device: Device = Device.AUTO
+    device: TorchDevice = TorchDevice.AUTO
     precision: Precision = Precision.AUTO
     threads: int = 0  # torch.set_num_threads; 0 keeps torch's default
     deterministic: bool = True  # torch.use_deterministic_algorithms (warn-only where no deterministic kernel)

@@ -18,11 +18,12 @@ from torch import Tensor
 from torch.utils.data import Dataset
 
 from mvoformer.models.training.augment import augment_pair
-from mvoformer.models.training.config import AugmentConfig, FlowSource
+from mvoformer.models.training.config import AugmentConfig, TrainingFlow
 from mvoformer.models.training.frames import fit_flow, fit_intrinsics, fit_transform, grey, read_frame
 from mvoformer.models.training.layout import DatasetIndex, TrainingDataError
 from mvoformer.runtime.dis_flow import DISFlow, DISParams
-from mvoformer.runtime.preprocess import Intrinsics, intrinsics_layer
+from mvoformer.runtime.camera import Intrinsics
+from mvoformer.runtime.preprocess import intrinsics_layer
 
 
 def sample_rng(seed: int, epoch: int, index: int) -> np.random.Generator:
@@ -38,15 +39,15 @@ class PairDataset(Dataset):
     ``set_epoch`` selects the augmentation draws; call it before each epoch's DataLoader iterator.
     """
 
-    def __init__(self, index: DatasetIndex, input_size: tuple[int, int], flow: FlowSource,
+    def __init__(self, index: DatasetIndex, input_size: tuple[int, int], flow: TrainingFlow,
                  augment: AugmentConfig, seed: int, dis: DISParams = DISParams(),
                  dis_flows: Sequence[Sequence[Path]] | None = None) -> None:
         self.index, self.items = index, index.items()
         self.input_size = tuple(input_size)
-        self.flow, self.augment, self.seed, self.epoch = FlowSource(flow), augment, seed, 0
+        self.flow, self.augment, self.seed, self.epoch = TrainingFlow(flow), augment, seed, 0
         self.dis_params = dis
         self._dis: DISFlow | None = None  # built lazily: cv2 objects do not pickle into workers
-        if self.flow is FlowSource.DIS and (dis_flows is None or len(dis_flows) != len(index.sequences)):
+        if self.flow is TrainingFlow.DIS and (dis_flows is None or len(dis_flows) != len(index.sequences)):
             raise ValueError("PairDataset: flow = 'dis' needs the cached flow files of every sequence")
         self.dis_flows = dis_flows
         self.fits = [fit_transform(s.size, self.input_size) for s in index.sequences]
@@ -82,9 +83,9 @@ class PairDataset(Dataset):
         return self._dis(grey(frame1), grey(frame2))[0]
 
     def _stored_flow(self, s: int, j: int) -> np.ndarray | None:
-        if self.flow is FlowSource.DIS_ONLINE:
+        if self.flow is TrainingFlow.DIS_ONLINE:
             return None
-        if self.flow is FlowSource.DIS:
+        if self.flow is TrainingFlow.DIS:
             path = self.dis_flows[s][j]
             flow = np.load(path)
             if flow.shape != (*self.input_size, 2):

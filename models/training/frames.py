@@ -16,7 +16,8 @@ import numpy as np
 
 from mvoformer.models.training.layout import TrainingDataError
 from mvoformer.runtime.dis_flow import grey_u8
-from mvoformer.runtime.preprocess import CropTransform, Intrinsics, ResizePolicy, to_rgb_float
+from mvoformer.runtime.camera import Intrinsics
+from mvoformer.runtime.preprocess import CropTransform, ResizePolicy, to_rgb_float
 
 
 def fit_transform(size: tuple[int, int], input_size: tuple[int, int]) -> CropTransform:

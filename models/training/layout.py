@@ -25,11 +25,11 @@ import cv2
 import numpy as np
 
 from mvoformer.models.mvoformer.config import POSE_STD
-from mvoformer.models.training.config import (AUTO_INTRINSICS, DATASET_INTRINSICS, DataConfig, DatasetSpec, FlowSource,
-                                              TrainConfig)
+from mvoformer.models.training.config import (AUTO_INTRINSICS, DATASET_INTRINSICS, DataConfig, DatasetSpec, TrainConfig,
+                                              TrainingFlow)
 from mvoformer.runtime.geometry import matrices_to_motions, relative_motions, tum_to_poses
 
-IMAGE_SUFFIXES = (".png", ".jpg")  # the official listing's
+OFFICIAL_IMAGE_SUFFIXES = (".png", ".jpg")  # the official listing's (case-sensitive), not the runtime's
 INTRINSICS_FILE = "intrinsics.txt"
 
 
@@ -168,7 +168,7 @@ def _index_root(root: Path, spec: DatasetSpec, data: DataConfig) -> list[Sequenc
         raise TrainingDataError(f"{root}: {len(image_dirs)} sequence folders in {img_root.name} but "
                                 f"{len(pose_files)} pose files in {pose_root.name}")
     flow_dirs = None
-    if data.flow is FlowSource.STORED:
+    if data.flow is TrainingFlow.STORED:
         flow_root = root / f"{split}_{data.flow_dir}"
         if not flow_root.is_dir():
             raise TrainingDataError(f"{flow_root}: missing folder (data.flow = 'stored' reads its .npy flows; "
@@ -179,7 +179,7 @@ def _index_root(root: Path, spec: DatasetSpec, data: DataConfig) -> list[Sequenc
                                     f"{len(flow_dirs)} in {flow_root.name}")
     sequences = []
     for i, (image_dir, pose_file) in enumerate(zip(image_dirs, pose_files)):
-        images = [p for p in _entries(image_dir, dirs=False) if p.suffix in IMAGE_SUFFIXES]
+        images = [p for p in _entries(image_dir, dirs=False) if p.suffix in OFFICIAL_IMAGE_SUFFIXES]
         if len(images) < 2:
             raise TrainingDataError(f"{image_dir}: {len(images)} frames (.png/.jpg); a sequence needs at least 2")
         size = image_size(images[0])

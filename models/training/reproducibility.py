@@ -18,7 +18,7 @@ from contextlib import nullcontext
 import numpy as np
 import torch
 
-from mvoformer.models.training.config import Device, Precision, RunConfig
+from mvoformer.models.training.config import Precision, RunConfig, TorchDevice
 
 
 def seed_everything(seed: int) -> None:
@@ -72,9 +72,9 @@ def set_rng_state(state: dict) -> None:
 
 
 def resolve_device(run: RunConfig) -> torch.device:
-    if run.device is Device.CUDA and not torch.cuda.is_available():
+    if run.device is TorchDevice.CUDA and not torch.cuda.is_available():
         raise ValueError("run.device = 'cuda' but torch sees no CUDA device (use 'auto' or 'cpu')")
-    if run.device is Device.CPU or (run.device is Device.AUTO and not torch.cuda.is_available()):
+    if run.device is TorchDevice.CPU or (run.device is TorchDevice.AUTO and not torch.cuda.is_available()):
         return torch.device("cpu")
     return torch.device("cuda")
 

@@ -31,7 +31,7 @@ from mvoformer.export.checkpoint_format import config_to_dict
 from mvoformer.models.mvoformer import PoseNetwork, mvoformer_loss, token_similarity
 from mvoformer.models.training import dis_cache
 from mvoformer.models.training.checkpoint import build_payload, load_checkpoint, save_checkpoint
-from mvoformer.models.training.config import FlowSource, TrainConfig, train_config_from_dict, train_config_to_dict
+from mvoformer.models.training.config import TrainConfig, TrainingFlow, train_config_from_dict, train_config_to_dict
 from mvoformer.models.training.dataset import PairDataset
 from mvoformer.models.training.layout import DatasetIndex, check_data
 from mvoformer.models.training.optim import EpochSchedule, build_optimizer
@@ -59,7 +59,7 @@ def build_dataset(config: TrainConfig, index: DatasetIndex, out_dir: Path,
                   log: Callable[[str], None] = print) -> PairDataset:
     """The epoch's samples; fills the DIS cache first when ``data.flow = "dis"``."""
     flows = None
-    if config.data.flow is FlowSource.DIS:
+    if config.data.flow is TrainingFlow.DIS:
         cache_root = Path(config.data.cache_dir) if config.data.cache_dir else out_dir / "dis_cache"
         flows = dis_cache.precompute(index, config.data.dis, config.input_size, cache_root, log)
     return PairDataset(index, config.input_size, config.data.flow, config.augment, config.seed, config.data.dis, flows)
@@ -285,8 +285,8 @@ class Trainer:
             epoch=self.epoch, batch=self.batch, step=self.step, epoch_loss=list(self.epoch_loss),
             loss=self.last_loss, rng=rng_state(), data_fingerprint=self.index.fingerprint(),
             input_size=list(cfg.input_size),
-            flow_source="sea_raft" if cfg.data.flow is FlowSource.STORED else "dis")
-        if cfg.data.flow is not FlowSource.STORED:
+            flow_source=cfg.data.flow.model_flow_source.value)
+        if cfg.data.flow is not TrainingFlow.STORED:
             entries["dis"] = cfg.data.dis.to_manifest()
         if self.semantic is not None and hasattr(self.semantic, "backbone"):
             entries["dinov3_state"] = {k: v.detach().cpu() for k, v in self.semantic.backbone.state_dict().items()}

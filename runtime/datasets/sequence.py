@@ -9,9 +9,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from mvoformer.runtime.frames import IMAGE_SUFFIXES
 from mvoformer.runtime.trajectory import Trajectory
-
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm")
 
 
 class DatasetError(ValueError):

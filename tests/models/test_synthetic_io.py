@@ -93,7 +93,7 @@ def test_written_layout_reads_back(tmp_path: Path):
         np.testing.assert_array_equal(stored.depths, ref.depths)
         np.testing.assert_array_equal(stored.dynamic, ref.dynamic)
         np.testing.assert_allclose(stored.poses_ned, ref.plan.poses_ned, atol=1e-8)
-        np.testing.assert_allclose(stored.intrinsics, ref.plan.intrinsics.as_row(), rtol=1e-9)
+        np.testing.assert_allclose(stored.intrinsics, ref.plan.camera.intrinsics.as_tuple(), rtol=1e-9)
     assert (root / "synthetic_train.json").is_file()
 
 
@@ -108,5 +108,5 @@ def test_clip_video_and_ground_truth(tmp_path: Path):
     np.testing.assert_allclose(camera_to_ned(tum_poses), ned, atol=1e-7)
     plan = plan_sequence(SequenceSpec(MotionKind.HANDHELD, 12, 96, 128, seed=2, fps=15.0))
     np.testing.assert_allclose(ned, plan.poses_ned, atol=1e-8)
-    np.testing.assert_allclose(np.loadtxt(tmp_path / "intrinsics.txt"), plan.intrinsics.as_row(), rtol=1e-9)
+    np.testing.assert_allclose(np.loadtxt(tmp_path / "intrinsics.txt"), plan.camera.intrinsics.as_tuple(), rtol=1e-9)
     assert record["frames"] == 12 and (tmp_path / "clip.mp4").stat().st_size < 2_000_000

@@ -7,11 +7,12 @@ import numpy as np
 import pytest
 
 from mvoformer.models.synthetic import render as R
-from mvoformer.models.synthetic.camera import Intrinsics, MotionKind, rotate
+from mvoformer.models.synthetic.camera import MotionKind, PinholeCamera, rotate
 from mvoformer.models.synthetic.flow import exact_flow, flow_from_depth
 from mvoformer.models.synthetic.scene import custom_scene
 from mvoformer.models.synthetic.sequence import SequenceSpec, plan_sequence, render_sequence
 from mvoformer.models.synthetic.textures import TextureAtlas, TextureKind, make_texture
+from mvoformer.runtime.camera import Intrinsics
 from mvoformer.runtime.geometry import ned_to_camera
 
 # Seeds whose first frames show independently moving objects (checked by test_moving_objects_*).
@@ -63,7 +64,7 @@ def test_cast_matches_brute_force(small):
     """Box culling never drops a hit: compare with testing every box against every ray."""
     for seq in small.values():
         plan = seq.plan
-        intr, pose, scene = plan.intrinsics, plan.poses[1], plan.scene
+        intr, pose, scene = plan.camera, plan.poses[1], plan.scene
         dirs = rotate(intr.ray_grid().reshape(-1, 3), pose[:3, :3])
         hits = R.cast(scene, 1, pose[:3, 3], dirs, np.empty((0, 2)), intr, pose, grid=True, sky=False)
         with np.errstate(divide="ignore"):
@@ -78,9 +79,9 @@ def test_cast_matches_brute_force(small):
 def test_points_lie_on_the_surfaces_they_hit(small):
     for seq in small.values():
         plan = seq.plan
-        surf = R.trace(plan.scene, plan.intrinsics, plan.poses[0], 0)
+        surf = R.trace(plan.scene, plan.camera, plan.poses[0], 0)
         # Back-project with the documented pixel convention: ((u + 0.5 - cx) / fx, ..., 1) * depth.
-        cam = plan.intrinsics.ray_grid() * surf.depth[..., None]
+        cam = plan.camera.ray_grid() * surf.depth[..., None]
         world = cam @ plan.poses[0][:3, :3].T + plan.poses[0][:3, 3]
         np.testing.assert_allclose(world, surf.point, rtol=1e-9, atol=1e-9)
         obj = surf.obj
@@ -121,7 +122,7 @@ def test_static_flow_is_depth_through_relative_pose(small):
     for kind, seq in small.items():
         for t in range(2):
             static = ~seq.dynamic[t]
-            ref = flow_from_depth(seq.depths[t].astype(np.float64), seq.plan.intrinsics, _relative(seq, t))
+            ref = flow_from_depth(seq.depths[t].astype(np.float64), seq.plan.camera, _relative(seq, t))
             err = np.linalg.norm(ref - seq.flows[t], axis=2)[static]
             assert err.max() < 1e-3, f"{kind}: static flow differs from depth + pose by {err.max():.2e} px"
 
@@ -130,7 +131,7 @@ def test_moving_objects_have_their_own_flow(small):
     for kind, seq in small.items():
         dyn = seq.dynamic[0] & seq.valid[0]
         assert dyn.sum() > 30, f"{kind}: seed {SMALL[kind]} shows no moving object"
-        ref = flow_from_depth(seq.depths[0].astype(np.float64), seq.plan.intrinsics, _relative(seq, 0))
+        ref = flow_from_depth(seq.depths[0].astype(np.float64), seq.plan.camera, _relative(seq, 0))
         diff = np.linalg.norm(ref - seq.flows[0], axis=2)[dyn]
         # Static pixels agree to 1e-3 px (test above); moving ones differ by far more.
         assert np.median(diff) > 0.1, f"{kind}: moving objects move like the static scene"
@@ -141,7 +142,7 @@ def test_valid_pixels_land_at_their_depth_in_the_next_frame(small):
         plan = seq.plan
         h, w = seq.depths.shape[1:]
         rel = _relative(seq, 0)
-        cam = plan.intrinsics.ray_grid() * seq.depths[0][..., None].astype(np.float64)
+        cam = plan.camera.ray_grid() * seq.depths[0][..., None].astype(np.float64)
         z_next = (cam.reshape(-1, 3) @ rel[:3, :3].T + rel[:3, 3])[:, 2].reshape(h, w)
         u, v = np.meshgrid(np.arange(w), np.arange(h))
         tu = np.rint(u + seq.flows[0][..., 0]).astype(int)
@@ -172,7 +173,7 @@ def test_occlusion_matches_analytic_scene():
     box = (np.array([0.0, -1.5, 4.0]), np.eye(3), np.array([0.5, 0.5, 0.5]))
     wall = (np.array([0.0, -5.0, 12.0]), np.eye(3), np.array([10.0, 5.0, 0.2]))
     scene = custom_scene(poses, static=(box, wall))
-    intr = Intrinsics(200.0, 200.0, 80.0, 60.0, 160, 120)
+    intr = PinholeCamera(Intrinsics(200.0, 200.0, 80.0, 60.0), 160, 120)
     _, surf = R.render(scene, intr, poses[0], 0)
     flow, valid = exact_flow(scene, intr, surf, poses[1], 0)
     on_wall = surf.obj == 1
@@ -220,8 +221,8 @@ def test_dis_flow_tracks_exact_flow(full):
 
 def test_supersampling_changes_pixels_not_geometry():
     plan = plan_sequence(SequenceSpec(MotionKind.DRIVING, 2, 60, 80, seed=2))
-    image, surf = R.render(plan.scene, plan.intrinsics, plan.poses[0], 0)
-    fine, surf2 = R.render(plan.scene, plan.intrinsics, plan.poses[0], 0, supersample=2)
+    image, surf = R.render(plan.scene, plan.camera, plan.poses[0], 0)
+    fine, surf2 = R.render(plan.scene, plan.camera, plan.poses[0], 0, supersample=2)
     np.testing.assert_array_equal(surf.depth, surf2.depth)
     diff = np.abs(image.astype(int) - fine).mean()
     assert 0.0 < diff < 10.0  # the same picture, smoother edges

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from mvoformer.runtime.frames import DEFAULT_FPS, FrameSource, name_timestamps
-from mvoformer.runtime.preprocess import InputError
+from mvoformer.runtime.errors import InputError
 
 
 def write_video(path, n=8, fps=10.0, size=(48, 64)):

@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from mvoformer.runtime.preprocess import (CropTransform, InputError, Intrinsics, Preprocessor, ResizePolicy,
-                                          check_intrinsics, intrinsics_layer, parse_numbers, to_rgb_float)
+from mvoformer.runtime.camera import Intrinsics, check_intrinsics, parse_numbers
+from mvoformer.runtime.errors import InputError
+from mvoformer.runtime.preprocess import CropTransform, Preprocessor, ResizePolicy, intrinsics_layer, to_rgb_float
 
 torch = pytest.importorskip("torch")
 F = torch.nn.functional

@@ -9,7 +9,8 @@ import torch
 from mvoformer.models.training.augment import (CropPlan, augment_pair, color_jitter, draw_crop, jitter_factors,
                                                resize_crop)
 from mvoformer.models.training.config import AugmentConfig
-from mvoformer.runtime.preprocess import Intrinsics, intrinsics_layer
+from mvoformer.runtime.camera import Intrinsics
+from mvoformer.runtime.preprocess import intrinsics_layer
 
 H, W = 60, 80
 K = (50.0, 55.0, 37.3, 28.9)

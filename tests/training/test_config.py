@@ -7,7 +7,7 @@ import json
 import pytest
 
 from mvoformer.models.mvoformer import MVOFormerConfig, PoseNetwork
-from mvoformer.models.training.config import (BUNDLED_RECIPES, FlowSource, Precision, TrainConfig, TrainConfigError,
+from mvoformer.models.training.config import (BUNDLED_RECIPES, Precision, TrainConfig, TrainConfigError, TrainingFlow,
                                               apply_overrides, bundled_recipes, load_train_config, parse_value,
                                               read_config_file, train_config_from_dict, train_config_to_dict)
 
@@ -78,7 +78,7 @@ def test_bundled_recipes_load_and_fit_their_budgets():
     assert stage2.model == MVOFormerConfig.full() and stage2.epochs == 50 and stage2.init_from and stage2.dinov3_weights
     assert stage1.optimizer == stage2.optimizer == TrainConfig().optimizer
     default = load_train_config("default_model")
-    assert default.data.flow is FlowSource.DIS and default.input_size == (240, 320) and not default.model.semantic
+    assert default.data.flow is TrainingFlow.DIS and default.input_size == (240, 320) and not default.model.semantic
     network = PoseNetwork(default.model)
     values = sum(p.numel() for p in network.parameters()) + sum(b.numel() for b in network.buffers())
     assert 4 * values < 25 * 2**20 * 0.9  # fp32 decoder graph well inside the 25 MB budget

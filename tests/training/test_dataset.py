@@ -9,21 +9,22 @@ import numpy as np
 import torch
 
 from mvoformer.models.training import dis_cache
-from mvoformer.models.training.config import AugmentConfig, DataConfig, DatasetSpec, FlowSource
+from mvoformer.models.training.config import AugmentConfig, DataConfig, DatasetSpec, TrainingFlow
 from mvoformer.models.training.dataset import PairDataset
 from mvoformer.models.training.frames import fit_transform, read_frame
 from mvoformer.models.training.layout import index_datasets
 from mvoformer.runtime.dis_flow import DISFlow, DISParams, grey_u8
 from mvoformer.runtime.frames import FrameSource
-from mvoformer.runtime.preprocess import Intrinsics, Preprocessor
+from mvoformer.runtime.camera import Intrinsics
+from mvoformer.runtime.preprocess import Preprocessor
 
 INPUT = (32, 48)  # the toy's 48 x 64 frames are scaled by 0.75 to 36 x 48, then centre-cropped
 OFF = AugmentConfig(enabled=False)
 
 
-def make(toy, flow=FlowSource.STORED, augment=OFF, tmp=None, params=DISParams(preset="fast")):
+def make(toy, flow=TrainingFlow.STORED, augment=OFF, tmp=None, params=DISParams(preset="fast")):
     index = index_datasets(DataConfig(datasets=(DatasetSpec(path=str(toy)),), flow=flow))
-    flows = dis_cache.precompute(index, params, INPUT, tmp, log=lambda _: None) if flow is FlowSource.DIS else None
+    flows = dis_cache.precompute(index, params, INPUT, tmp, log=lambda _: None) if flow is TrainingFlow.DIS else None
     return index, PairDataset(index, INPUT, flow, augment, seed=1, dis=params, dis_flows=flows)
 
 
@@ -66,7 +67,7 @@ def test_sample_without_augmentation_is_what_the_runtime_feeds(toy):
 
 def test_dis_cache_is_the_runtime_dis_and_is_reused(toy, tmp_path):
     params = DISParams(preset="fast")
-    index, ds = make(toy, FlowSource.DIS, tmp=tmp_path / "cache", params=params)
+    index, ds = make(toy, TrainingFlow.DIS, tmp=tmp_path / "cache", params=params)
     seq = index.sequences[0]
     _, a, b = runtime_frames(seq, 3)
     expected = DISFlow(params)(grey_u8(a), grey_u8(b))[0]
@@ -86,7 +87,7 @@ def test_dis_cache_is_the_runtime_dis_and_is_reused(toy, tmp_path):
     dis_cache.precompute(index, params, INPUT, tmp_path / "cache", log=messages.append)
     assert len(messages) == 2 and "0000_toy: 5 pairs" in messages[1]
     # DIS after an (empty) augmentation, on the frames the network sees, is the same flow.
-    _, online = make(toy, FlowSource.DIS_ONLINE, params=params)
+    _, online = make(toy, TrainingFlow.DIS_ONLINE, params=params)
     assert torch.equal(online[3]["flow"], ds[3]["flow"])
 
 

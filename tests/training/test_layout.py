@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
-from mvoformer.models.training.config import DataConfig, DatasetSpec, FlowSource
+from mvoformer.models.training.config import DataConfig, DatasetSpec, TrainingFlow
 from mvoformer.models.training.layout import TrainingDataError, get_pose_targets, index_datasets
 
 POSE_STD = np.array([0.13, 0.13, 0.13, 0.013, 0.013, 0.013])
@@ -65,7 +65,7 @@ def test_repeat_type_and_explicit_intrinsics(toy):
 
 
 def test_glob_of_roots(tmp_path):
-    from mvoformer.models.training.toy import write_toy_dataset
+    from tests.support.toy_dataset import write_toy_dataset
 
     for name in ("a", "b"):
         write_toy_dataset(tmp_path / "many" / name, sequences=1, frames=3)
@@ -99,7 +99,7 @@ def test_missing_folders(toy, tmp_path):
     expect(data(toy, flow_dir="flow_gt"), "train_flow_gt", "missing folder")
     expect(DataConfig(), "data.datasets is empty")
     # Without stored flow the flow folder is not needed.
-    assert index_datasets(data(toy, flow_dir="flow_gt", flow=FlowSource.DIS)).pairs == 10
+    assert index_datasets(data(toy, flow_dir="flow_gt", flow=TrainingFlow.DIS)).pairs == 10
 
 
 def test_mismatched_counts(toy):
@@ -114,7 +114,7 @@ def test_missing_flow_file(toy):
 
 def test_missing_frame_vs_poses(toy):
     (toy / "train_img" / "0001_toy" / "000005.png").unlink()
-    expect(data(toy, flow=FlowSource.DIS), "0001_toy.txt", "6 poses for 5 frames")
+    expect(data(toy, flow=TrainingFlow.DIS), "0001_toy.txt", "6 poses for 5 frames")
 
 
 def test_non_finite_and_bad_poses(toy):
@@ -135,7 +135,7 @@ def test_bad_flow_and_frame_sizes(toy):
     np.save(toy / "train_flow_sea" / "0000_toy" / "000002.npy", np.zeros((48, 60, 2), np.float32))
     expect(data(toy), "000002.npy", "48 x 64 x 2")
     cv2.imwrite(str(toy / "train_img" / "0001_toy" / "000003.png"), np.zeros((40, 64, 3), np.uint8))
-    expect(data(toy, flow=FlowSource.DIS), "000003.png", "64x40 differs")
+    expect(data(toy, flow=TrainingFlow.DIS), "000003.png", "64x40 differs")
 
 
 def test_missing_intrinsics(toy):

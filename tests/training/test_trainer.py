@@ -11,10 +11,10 @@ import torch
 from mvoformer.export.checkpoint_format import config_from_checkpoint
 from mvoformer.models.mvoformer import MVOFormerConfig, PoseNetwork
 from mvoformer.models.training import read_training_checkpoint, train
-from mvoformer.models.training.config import (AugmentConfig, DataConfig, DatasetSpec, Device, OptimizerConfig,
-                                              Precision, RunConfig, ScheduleConfig, TrainConfig)
+from mvoformer.models.training.config import (AugmentConfig, DataConfig, DatasetSpec, OptimizerConfig, Precision,
+                                              RunConfig, ScheduleConfig, TorchDevice, TrainConfig)
 from mvoformer.models.training.reproducibility import torch_globals_kept
-from mvoformer.models.training.toy import write_toy_dataset
+from tests.support.toy_dataset import write_toy_dataset
 from mvoformer.models.training.weights import SEMANTIC_ONLY, load_initial_state
 
 QUIET = dict(log=lambda _: None)
@@ -22,7 +22,7 @@ QUIET = dict(log=lambda _: None)
 
 def tiny(root, **kw) -> TrainConfig:
     # One thread: tiny graphs gain nothing from more, and lose a lot when other processes share the cores.
-    run = RunConfig(device=Device.CPU, precision=Precision.FP32, log_every=1000, threads=1, **kw.pop("run", {}))
+    run = RunConfig(device=TorchDevice.CPU, precision=Precision.FP32, log_every=1000, threads=1, **kw.pop("run", {}))
     base = TrainConfig(name="tiny", model=MVOFormerConfig.tiny(semantic=False), input_size=(32, 48), epochs=2,
                        batch_size=4, seed=5, data=DataConfig(datasets=(DatasetSpec(path=str(root)),)),
                        schedule=ScheduleConfig(warmup_epochs=0), optimizer=OptimizerConfig(lr=1e-3), run=run)

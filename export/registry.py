@@ -22,8 +22,10 @@ from torch import Tensor, nn
 
 from mvoformer.export import wrappers
 from mvoformer.export.sources import ExportModels
+from mvoformer.models.pipeline import torch_chain
+from mvoformer.runtime.camera import Intrinsics
 from mvoformer.runtime.contract import Configuration, FlowSource, Graph, graph_inputs, graph_outputs, required_graphs
-from mvoformer.runtime.preprocess import Intrinsics, intrinsics_layer
+from mvoformer.runtime.preprocess import intrinsics_layer
 
 # Relative to the output's scale (see the module docstring). Convolutions, matmuls and softmaxes sum in
 # another order in ORT than in torch (~1e-7 relative per op); measured on random weights (tiny and
@@ -35,8 +37,8 @@ TOLERANCES: dict[tuple[Graph, str], float] = {
     (Graph.FLOW_FEATURES, "features"): 1e-5,
     (Graph.FLOW, "flow"): 1e-4,
     (Graph.DINO, "tokens"): 1e-4,
-    (Graph.DECODER, "motion"): 1e-4,
-    (Graph.DECODER, "uncertainty"): 1e-4,
+    (Graph.POSE_NETWORK, "motion"): 1e-4,
+    (Graph.POSE_NETWORK, "uncertainty"): 1e-4,
 }
 # Motions at the end of the chain (flow, tokens and decoder in turn, through mvoformer.runtime.Odometry)
 # against TorchPipeline: every graph's rounding reaches the decoder (measured: 1e-6).
@@ -86,31 +88,30 @@ class Examples:
 
 @torch.no_grad()
 def make_examples(models: ExportModels, height: int, width: int, seed: int = 0) -> Examples:
+    """Two example frames through the runtime's chain of the torch models: every graph's inputs."""
     frames = textured_frames(2, height, width, seed=seed)
-    image1, image2 = frames[:1], frames[1:]
     layer = torch.from_numpy(intrinsics_layer(height, width, example_intrinsics(height, width))[None])
-    features1 = features2 = tokens1 = tokens2 = None
+    chain = torch_chain(models.decoder, models.sea_raft, models.dino)
+    first, second = chain.encode(frames[:1]), chain.encode(frames[1:])
     if models.sea_raft is not None:
-        features1, features2 = models.sea_raft.features(image1), models.sea_raft.features(image2)
-        flow = models.sea_raft.flow_from_features(image1, image2, features1, features2)[0]
+        flow = chain.flow(first, second)
     else:
         # What a flow method would return for this motion, with some spatial variation.
         g = torch.Generator().manual_seed(seed + 1)
         noise = F.interpolate(torch.randn(1, 2, height // 16, width // 16, generator=g), size=(height, width),
                               mode="bilinear", align_corners=False)
         flow = torch.tensor(SHIFT).view(1, 2, 1, 1) + 0.5 * noise  # (1, 2, H, W)
-    if models.dino is not None:
-        tokens1, tokens2 = models.dino(image1), models.dino(image2)
-    return Examples(models.configuration, image1, image2, layer, flow, features1, features2, tokens1, tokens2)
+    return Examples(models.configuration, first["image"], second["image"], layer, flow, first.get("features"),
+                    second.get("features"), first.get("tokens"), second.get("tokens"))
 
 
-def _decoder(models: ExportModels) -> nn.Module:
+def _pose_network(models: ExportModels) -> nn.Module:
     if models.configuration is Configuration.FULL:
-        return wrappers.FullDecoderGraph(models.decoder)
-    return wrappers.FlowOnlyDecoderGraph(models.decoder)
+        return wrappers.FullPoseNetworkGraph(models.decoder)
+    return wrappers.FlowOnlyPoseNetworkGraph(models.decoder)
 
 
-def _decoder_inputs(ex: Examples) -> tuple[Tensor, ...]:
+def _pose_network_inputs(ex: Examples) -> tuple[Tensor, ...]:
     if ex.configuration is Configuration.FULL:
         return ex.flow, ex.intrinsics, ex.tokens1, ex.tokens2
     return ex.flow, ex.intrinsics
@@ -142,7 +143,7 @@ REGISTRY: dict[Graph, GraphSpec] = {
     Graph.FLOW: GraphSpec(Graph.FLOW, lambda m: wrappers.FlowGraph(m.sea_raft),
                           lambda ex: (ex.image1, ex.image2, ex.features1, ex.features2)),
     Graph.DINO: GraphSpec(Graph.DINO, lambda m: wrappers.DinoGraph(m.dino), lambda ex: (ex.image1,)),
-    Graph.DECODER: GraphSpec(Graph.DECODER, _decoder, _decoder_inputs),
+    Graph.POSE_NETWORK: GraphSpec(Graph.POSE_NETWORK, _pose_network, _pose_network_inputs),
 }
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 from torch import Tensor, nn
 
 from mvoformer.models.dinov3 import SemanticTokens
-from mvoformer.models.mvoformer import DeployedDecoder, PoseNetwork
+from mvoformer.models.mvoformer import DeployedPoseNetwork, PoseNetwork
 from mvoformer.models.sea_raft import SeaRAFT
 
 
@@ -53,12 +53,13 @@ class DinoGraph(nn.Module):
         return (self.tokens(image),)
 
 
-class FlowOnlyDecoderGraph(nn.Module):
-    """The stage-1 decoder: motion from flow and the intrinsics layer."""
+class FlowOnlyPoseNetworkGraph(nn.Module):
+    """The stage-1 pose network (graph ``decoder``): motion from flow and the intrinsics layer."""
 
     def __init__(self, network: PoseNetwork) -> None:
         super().__init__()
-        self.decoder = DeployedDecoder(network)
+        # The attribute names the graph's initializers (decoder.network.*): kept, so exports stay byte-identical.
+        self.decoder = DeployedPoseNetwork(network)
 
     def forward(self, flow: Tensor, intrinsics: Tensor) -> tuple[Tensor]:
         # flow, intrinsics (1, 2, H, W) -> motion (1, 6) = cat(t[-1], r[-1]) * pose_std
@@ -66,13 +67,13 @@ class FlowOnlyDecoderGraph(nn.Module):
         return (motion,)
 
 
-class FullDecoderGraph(nn.Module):
-    """The full decoder: motion and the last layer's uncertainty from flow, intrinsics and the DINO tokens of
-    frames t-1 and t."""
+class FullPoseNetworkGraph(nn.Module):
+    """The full pose network (graph ``decoder``): motion and the last layer's uncertainty from flow,
+    intrinsics and the DINO tokens of frames t-1 and t."""
 
     def __init__(self, network: PoseNetwork) -> None:
         super().__init__()
-        self.decoder = DeployedDecoder(network)
+        self.decoder = DeployedPoseNetwork(network)  # named as in FlowOnlyPoseNetworkGraph
 
     def forward(self, flow: Tensor, intrinsics: Tensor, tokens_prev: Tensor, tokens: Tensor) -> tuple[Tensor, Tensor]:
         # flow, intrinsics (1, 2, H, W); tokens_prev, tokens (1, C, h, w)

@@ -9,6 +9,11 @@ size H x W (480 x 640 for the official checkpoints); every graph is static in sh
     decoder        flow (1,2,H,W), intrinsics (1,2,H,W) [, tokens_prev, tokens (1,384,h,w)]
                                                               -> motion (1,6) [, uncertainty (1,1,h,w)]
 
+The graph named ``decoder`` is the whole pose network (ResNet on flow + intrinsics, deformable encoder,
+pose decoder, heads), ``Graph.POSE_NETWORK`` in code. Its name and file (``decoder.onnx``) stay what the
+first exports wrote, so existing model directories, the bundled model and their manifests remain valid.
+Which graph feeds which, frame by frame, is ``runtime/graph_chain.py``; docs/export.md tells the contract.
+
 ``motion`` is [tx, ty, tz, rx, ry, rz] (translation, rotation vector) of frame t relative to frame t-1,
 already multiplied by ``pose_std``, in the TartanAir NED camera frame (x forward, y right, z down).
 """
@@ -39,7 +44,7 @@ class Graph(str, Enum):
     FLOW_FEATURES = "flow_features"
     FLOW = "flow"
     DINO = "dino"
-    DECODER = "decoder"
+    POSE_NETWORK = "decoder"  # the whole pose network; the name existing model directories carry
 
 
 GRAPH_FILES = {g: f"{g.value}.onnx" for g in Graph}
@@ -54,22 +59,22 @@ OUTPUTS = {
     Graph.FLOW: ("flow",),
     Graph.DINO: ("tokens",),
 }
-DECODER_INPUTS = {
+POSE_NETWORK_INPUTS = {
     Configuration.FULL: ("flow", "intrinsics", "tokens_prev", "tokens"),
     Configuration.FLOW_ONLY: ("flow", "intrinsics"),
 }
-DECODER_OUTPUTS = {
+POSE_NETWORK_OUTPUTS = {
     Configuration.FULL: ("motion", "uncertainty"),
     Configuration.FLOW_ONLY: ("motion",),
 }
 
 
 def graph_inputs(graph: Graph, configuration: Configuration) -> tuple[str, ...]:
-    return DECODER_INPUTS[configuration] if graph is Graph.DECODER else INPUTS[graph]
+    return POSE_NETWORK_INPUTS[configuration] if graph is Graph.POSE_NETWORK else INPUTS[graph]
 
 
 def graph_outputs(graph: Graph, configuration: Configuration) -> tuple[str, ...]:
-    return DECODER_OUTPUTS[configuration] if graph is Graph.DECODER else OUTPUTS[graph]
+    return POSE_NETWORK_OUTPUTS[configuration] if graph is Graph.POSE_NETWORK else OUTPUTS[graph]
 
 
 def required_graphs(configuration: Configuration, flow_source: FlowSource) -> tuple[Graph, ...]:
@@ -79,7 +84,7 @@ def required_graphs(configuration: Configuration, flow_source: FlowSource) -> tu
         graphs += [Graph.FLOW_FEATURES, Graph.FLOW]
     if configuration is Configuration.FULL:
         graphs.append(Graph.DINO)
-    graphs.append(Graph.DECODER)
+    graphs.append(Graph.POSE_NETWORK)
     return tuple(graphs)
 
 

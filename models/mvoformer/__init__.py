@@ -9,11 +9,11 @@ from mvoformer.models.mvoformer.checkpoint import CheckpointError, MVOFormerChec
 from mvoformer.models.mvoformer.config import POSE_STD, MVOFormerConfig
 from mvoformer.models.mvoformer.layout import official_layout, random_official_state
 from mvoformer.models.mvoformer.losses import LossWeights, motion_targets, mvoformer_loss
-from mvoformer.models.mvoformer.network import DeployedDecoder, PoseNetwork
+from mvoformer.models.mvoformer.network import DeployedPoseNetwork, PoseNetwork
 from mvoformer.models.mvoformer.warp import token_similarity, warp_tokens
 
 __all__ = [
-    "POSE_STD", "CheckpointError", "DeployedDecoder", "LossWeights", "MVOFormerCheckpoint", "MVOFormerConfig",
+    "POSE_STD", "CheckpointError", "DeployedPoseNetwork", "LossWeights", "MVOFormerCheckpoint", "MVOFormerConfig",
     "PoseNetwork", "load_mvoformer_state", "motion_targets", "mvoformer_loss", "official_layout",
     "random_official_state", "token_similarity", "warp_tokens",
 ]

@@ -140,8 +140,9 @@ class PoseNetwork(nn.Module):
                                  f"got {tuple(t.shape)}")
 
 
-class DeployedDecoder(nn.Module):
-    """The exported decoder graph: (flow, intrinsics[, tokens_prev, tokens]) -> (motion (B, 6)[, U (B, 1, h, w)]).
+class DeployedPoseNetwork(nn.Module):
+    """The exported pose network (graph ``decoder``): (flow, intrinsics[, tokens_prev, tokens]) -> (motion (B, 6)
+    [, U (B, 1, h, w)]).
 
     motion = cat(t[-1], r[-1]) * pose_std; the uncertainty is the last layer's (the official output).
     Puts the network in eval mode: dropout off, batch norms on their running statistics.

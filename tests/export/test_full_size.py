@@ -14,7 +14,7 @@ from mvoformer.export.parity import parity
 from mvoformer.export.registry import (PIPELINE_MOTION_TOLERANCE, TOLERANCES, example_intrinsics, make_examples,
                                        textured_frames)
 from mvoformer.export.sources import load_sources
-from mvoformer.export.testing import model_dir_parity
+from tests.support.tiny_models import model_dir_parity
 from mvoformer.models.dinov3 import VITS16PLUS, random_state_dict
 from mvoformer.models.mvoformer import MVOFormerConfig, random_official_state
 from mvoformer.models.mvoformer.layout import DINOV3_PREFIX
@@ -87,7 +87,7 @@ def test_full_size_chain_equals_torch_pipeline(exported):
     k = example_intrinsics(H, W)
     rgb = textured_frames(3, H, W, seed=5)  # two pairs: torch eager with gather sampling takes ~10 s per flow
     vo = Odometry(out, intrinsics=k.as_tuple(), device="cpu", threads=2, bgr=False)
-    got = np.stack([vo.track(f.permute(1, 2, 0).numpy().astype(np.uint8)).motion for f in rgb][1:])
+    got = np.stack([vo.track(f.permute(1, 2, 0).numpy().astype(np.uint8))[0].motion for f in rgb][1:])
     layer = torch.from_numpy(intrinsics_layer(H, W, k)[None])
     for official_style in (False, True):
         expected = TorchPipeline(models.decoder, models.sea_raft, models.dino, official_style).motions(rgb, layer)

@@ -74,7 +74,7 @@ def test_control_flow_custom_ops_and_dynamic_shapes_are_refused():
 def test_metadata_round_trips_through_a_saved_file(tmp_path):
     facts = {"format": "mvoformer-model", "opset": OPSET, "pose_std": [0.13, 0.013], "dino": None}
     model = _model([helper.make_node("Identity", ["x"], ["y"])], [_vi("x", [1])], [_vi("y", [1])])
-    onnx_io.set_metadata(model, metadata_props(facts, Graph.DECODER, {"x": [1]}, {"y": [1]}))
+    onnx_io.set_metadata(model, metadata_props(facts, Graph.POSE_NETWORK, {"x": [1]}, {"y": [1]}))
     onnx_io.save(model, tmp_path / "g.onnx")
     props = onnx_io.read_metadata(tmp_path / "g.onnx")
     assert props["format"] == "mvoformer-model" and json.loads(props["pose_std"]) == [0.13, 0.013]

@@ -8,7 +8,7 @@ import torch
 
 from mvoformer.export.parity import parity
 from mvoformer.export.registry import PIPELINE_MOTION_TOLERANCE, example_intrinsics, textured_frames
-from mvoformer.export.testing import TINY_SIZE
+from tests.support.tiny_models import TINY_SIZE
 from mvoformer.models.pipeline import TorchPipeline
 from mvoformer.runtime.contract import FlowSource
 from mvoformer.runtime.dis_flow import DISFlow, DISParams, grey_u8
@@ -26,7 +26,7 @@ def bgr_frames(count: int, height: int, width: int) -> list[np.ndarray]:
 
 def runtime_motions(directory, frames, intrinsics) -> tuple[np.ndarray, list[np.ndarray]]:
     vo = Odometry(directory, intrinsics=intrinsics.as_tuple(), device="cpu", threads=2)
-    poses = [vo.track(frame) for frame in frames]
+    poses = [pose for frame in frames for pose in vo.track(frame)]
     images = [vo.preprocess(frame) for frame in frames]  # exactly what the graphs were fed
     assert poses[0].motion is None
     return np.stack([p.motion for p in poses[1:]]), images

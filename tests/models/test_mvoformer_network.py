@@ -6,7 +6,7 @@ import torch
 from mvoformer.models.mvoformer.checkpoint import load_mvoformer_state
 from mvoformer.models.mvoformer.config import MVOFormerConfig
 from mvoformer.models.mvoformer.layout import random_official_state
-from mvoformer.models.mvoformer.network import DeployedDecoder, PoseNetwork
+from mvoformer.models.mvoformer.network import DeployedPoseNetwork, PoseNetwork
 from mvoformer.models.sampling import Sampler
 
 TINY = MVOFormerConfig.tiny()
@@ -101,18 +101,18 @@ def test_tokens_prev_defaults_to_tokens_and_order_matters():
     assert (swapped[0] - ordered[0]).abs().max() > 1e-3
 
 
-def test_motion_and_deployed_decoder():
+def test_motion_and_deployed_pose_network():
     net = loaded(TINY)
     flow, intrinsics, tokens_prev, tokens = tiny_inputs()
     with torch.no_grad():
         t, r, u = net(flow, intrinsics, tokens_prev, tokens)
-        motion, uncertainty = DeployedDecoder(net)(flow, intrinsics, tokens_prev, tokens)
+        motion, uncertainty = DeployedPoseNetwork(net)(flow, intrinsics, tokens_prev, tokens)
     std = torch.tensor(TINY.pose_std)
     torch.testing.assert_close(motion, torch.cat([t[-1], r[-1]], 1) * std, atol=0, rtol=0)
     torch.testing.assert_close(uncertainty, u[-1], atol=0, rtol=0)
     flow_net = loaded(TINY_FLOW)
     with torch.no_grad():
-        out = DeployedDecoder(flow_net)(flow, intrinsics)
+        out = DeployedPoseNetwork(flow_net)(flow, intrinsics)
     assert len(out) == 1 and out[0].shape == (2, 6)
 
 

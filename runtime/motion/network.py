@@ -1,0 +1,88 @@
+"""The network as a motion source: a model directory's ONNX graphs on onnxruntime, chained by `GraphChain`.
+
+Frame t's flow features and DINO tokens are computed when t arrives and reused when t+1 does; the flow
+graph (or OpenCV's DIS, for DIS models) gives the flow t-1 -> t; the pose network gives the motion of t in
+t-1 (NED frame, already times pose_std) and, in the full configuration, its uncertainty map.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mvoformer.runtime.camera import Intrinsics
+from mvoformer.runtime.contract import FlowSource, Graph
+from mvoformer.runtime.dis_flow import DISFlow, DISParams, grey_u8
+from mvoformer.runtime.graph_chain import GraphChain
+from mvoformer.runtime.model_dir import ModelError, ModelSpec
+from mvoformer.runtime.motion import PairMotion, StageTimes
+from mvoformer.runtime.providers import Device, create_session, resolve_providers
+
+
+def _ort_load_failures() -> tuple[type[BaseException], ...]:
+    """onnxruntime's own errors for a graph file it cannot load (truncated, foreign, unsupported)."""
+    from onnxruntime.capi import onnxruntime_pybind11_state as ort_errors
+
+    names = ("Fail", "InvalidProtobuf", "InvalidGraph", "NoSuchFile", "NotImplemented", "RuntimeException")
+    return tuple(getattr(ort_errors, name) for name in names if hasattr(ort_errors, name))
+
+
+def open_sessions(spec: ModelSpec, device: Device | str, threads: int | None) -> dict:
+    """{Graph: InferenceSession} of every graph, each checked against the manifest; onnxruntime's load
+    failures become a one-line `ModelError`."""
+    providers = resolve_providers(device)  # resolved once: one fallback warning per pipeline
+    try:
+        sessions = {g: create_session(p, providers, threads) for g, p in spec.graphs.items()}
+    except _ort_load_failures() as error:
+        first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        raise ModelError(f"{spec.path}: onnxruntime cannot load the model: {first}") from None
+    for graph, session in sessions.items():
+        _check_session(spec, graph, session)
+    return sessions
+
+
+def _check_session(spec: ModelSpec, graph: Graph, session) -> None:
+    """A graph's real inputs and outputs must be the manifest's (a swapped file is refused here)."""
+    entry = spec.manifest["graphs"][graph.value]
+    for kind, actual in (("inputs", session.get_inputs()), ("outputs", session.get_outputs())):
+        listed = entry[kind]
+        got = {a.name: list(a.shape) for a in actual}
+        if list(got) != list(listed) or any(list(listed[n]) != got[n] for n in listed):
+            raise ModelError(f"{spec.graphs[graph]}: graph {kind} {got} do not match the manifest's {listed}")
+
+
+class NetworkMotion:
+    """The exported network of ``spec`` as a `MotionSource`, on ``device`` with ``threads`` per graph."""
+
+    def __init__(self, spec: ModelSpec, device: Device | str = Device.AUTO, threads: int | None = None) -> None:
+        self.spec = spec
+        self.input_size = spec.input_size
+        self.times = StageTimes()
+        self.sessions = open_sessions(spec, device, threads)
+        self._outputs = {g: [o.name for o in s.get_outputs()] for g, s in self.sessions.items()}
+        self.chain = GraphChain(self.sessions, spec.configuration, self._run)
+        self.dis = DISFlow(DISParams.from_manifest(spec.dis_params)) if spec.flow_source is FlowSource.DIS else None
+
+    @property
+    def providers(self) -> list[str]:
+        return next(iter(self.sessions.values())).get_providers()
+
+    def _run(self, graph: Graph, feeds: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        with self.times.timed(graph.value):
+            outputs = self.sessions[graph].run(None, feeds)
+        return dict(zip(self._outputs[graph], outputs))
+
+    def encode(self, image: np.ndarray) -> dict[str, np.ndarray]:
+        cache = self.chain.encode(image)
+        if self.dis is not None:
+            cache["grey"] = grey_u8(image)  # (H, W) uint8
+        return cache
+
+    def pair(self, prev: dict[str, np.ndarray], cur: dict[str, np.ndarray], layer: np.ndarray,
+             intrinsics: Intrinsics) -> PairMotion:
+        if self.dis is not None:
+            with self.times.timed("dis_flow"):
+                flow = self.dis(prev["grey"], cur["grey"])  # (1, 2, H, W)
+        else:
+            flow = self.chain.flow(prev, cur)
+        out = self.chain.pose(prev, cur, flow, layer)
+        return PairMotion(out["motion"][0].astype(np.float64), flow, uncertainty=out.get("uncertainty"))

@@ -1,0 +1,55 @@
+"""The trajectory stage: between a motion source and the pose chain, it decides when a frame's motion is final.
+
+The odometry hands every tracked frame to the stage as a `FrameRecord`; the stage answers with the frames
+that are now final, in frame order, each with its final motion. A stage that refines motions over a window
+(bundle adjustment over flow tracks) holds frames back until they are settled, so it may answer with none
+now and several later; ``flush`` releases the rest at the end of a stream (or on Ctrl-C). `PassThrough`
+makes every frame final at once with the source's own motion: the runtime's behaviour without a back end.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from mvoformer.runtime.camera import Intrinsics
+from mvoformer.runtime.motion import PairMotion
+
+
+@dataclass(frozen=True, eq=False)
+class FrameRecord:
+    index: int  # 0-based position in the sequence (frames tracked so far)
+    timestamp: float  # seconds
+    image: np.ndarray  # (1, 3, H, W) float32 RGB [0, 255], preprocessed
+    intrinsics: Intrinsics  # of the preprocessed image
+    pair: PairMotion | None  # the source's result for (previous frame, this one); None for the first frame
+    step_length: float | None  # scale mode gt: the ground-truth length of this step
+
+
+Final = list[tuple[FrameRecord, np.ndarray | None]]  # (record, final motion (6,) NED; None for a first frame)
+
+
+class TrajectoryStage(Protocol):
+    def push(self, record: FrameRecord) -> Final:
+        """Add a tracked frame; returns the frames now final, in order, with their final motions."""
+
+    def flush(self) -> Final:
+        """The frames still held, in order (end of stream, Ctrl-C)."""
+
+    def reset(self) -> None:
+        """Forget the sequence (the next record starts a new one)."""
+
+
+class PassThrough:
+    """Every frame final at once, its motion the source's."""
+
+    def push(self, record: FrameRecord) -> Final:
+        return [(record, None if record.pair is None else record.pair.motion)]
+
+    def flush(self) -> Final:
+        return []
+
+    def reset(self) -> None:
+        pass

@@ -13,7 +13,7 @@ from typing import Optional
 
 import typer
 
-from mvoformer.cli._errors import one_line_errors
+from mvoformer.runtime.errors import one_line_errors
 from mvoformer.runtime.evaluation.alignment import Alignment
 from mvoformer.runtime.evaluation.evaluate import DeltaUnit
 from mvoformer.runtime.trajectory import TrajectoryFormat

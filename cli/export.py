@@ -18,8 +18,9 @@ from typing import Optional
 
 import typer
 
-from mvoformer.cli._errors import fail, one_line_errors
 from mvoformer.runtime.contract import Configuration, FlowSource
+from mvoformer.runtime.dis_flow import DISPreset
+from mvoformer.runtime.errors import fail, one_line_errors
 
 app = typer.Typer(add_completion=False, pretty_exceptions_show_locals=False,
                   help="Export MVOFormer checkpoints to an ONNX model directory for mvo-run.")
@@ -31,14 +32,6 @@ class SeaRAFTVariant(str, Enum):
     S = "S"
     M = "M"
     L = "L"
-
-
-class DISPreset(str, Enum):
-    """Mirrors mvoformer.runtime.dis_flow.PRESETS."""
-
-    ULTRAFAST = "ultrafast"
-    FAST = "fast"
-    MEDIUM = "medium"
 
 
 @app.command()

@@ -16,7 +16,7 @@ from typing import List, Optional
 
 import typer
 
-from mvoformer.cli._errors import one_line_errors
+from mvoformer.runtime.errors import one_line_errors
 
 app = typer.Typer(add_completion=False, pretty_exceptions_show_locals=False,
                   help="Train or fine-tune MVOFormer (torch) from a recipe file.")

@@ -1,16 +1,6 @@
-"""Fixtures of the command-line tests: one way to run a typer app in-process, stderr kept apart."""
+"""Fixtures of the command-line tests: mvo-run in-process (the CliRunner is the suite's, tests/conftest.py)."""
 
 import pytest
-from typer.testing import CliRunner
-
-
-@pytest.fixture(scope="session")
-def runner() -> CliRunner:
-    """A CliRunner whose results have ``stdout`` and ``stderr`` apart (click < 8.2 mixes them by default)."""
-    try:
-        return CliRunner(mix_stderr=False)
-    except TypeError:  # click >= 8.2 has no mix_stderr and always keeps them apart
-        return CliRunner()
 
 
 @pytest.fixture

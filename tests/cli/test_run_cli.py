@@ -13,7 +13,7 @@ import pytest
 
 from mvoformer.cli.eval import app as eval_app
 from mvoformer.runtime import geometry as G
-from mvoformer.runtime.run_outputs import read_motions
+from mvoformer.runtime.run.outputs import read_motions
 from mvoformer.runtime.trajectory import read_kitti, read_tartanair, read_tum
 
 FPS = 10.0
@@ -29,7 +29,7 @@ def ok(result):
 @pytest.fixture(scope="module")
 def model(tmp_path_factory):
     pytest.importorskip("torch")
-    from mvoformer.export.testing import tiny_model_dir
+    from tests.support.tiny_models import tiny_model_dir
 
     return tiny_model_dir(tmp_path_factory.mktemp("model"), "flow_only", "dis")
 

@@ -52,7 +52,7 @@ def image_folder(folder, n=6, size=(120, 160)):
 @pytest.fixture(scope="module")
 def model(tmp_path_factory):
     pytest.importorskip("torch")
-    from mvoformer.export.testing import tiny_model_dir
+    from tests.support.tiny_models import tiny_model_dir
 
     return tiny_model_dir(tmp_path_factory.mktemp("model"), "flow_only", "dis")
 
@@ -126,12 +126,13 @@ def test_malformed_intrinsics(frames, fake_model, text, fragment, mvo_run):
 
 @pytest.mark.parametrize("text", ["100,100,500,60", "100,100,80,-1", "100,100,-0.5,60", "100,100,80,120.5"])
 def test_principal_point_checked_against_the_first_frame(frames, model, text, tmp_path, monkeypatch, mvo_run):
-    from mvoformer.runtime import run_loop
+    from mvoformer.runtime.run import plan
 
-    def no_sessions(*args, **kwargs):
+    def no_model(*args, **kwargs):
         raise AssertionError("the model must not load before the intrinsics are checked")
 
-    monkeypatch.setattr(run_loop, "open_odometry", no_sessions)
+    monkeypatch.setattr(plan, "load_model_dir", no_model)
+    monkeypatch.setattr(plan, "Odometry", no_model)
     cx, cy = text.split(",")[2:]
     assert_error(mvo_run(frames, "--intrinsics", text, "--model", model, "-o", tmp_path / "t.txt"),
                  f"principal point ({float(cx):g}, {float(cy):g}) lies outside the 160x120 image")

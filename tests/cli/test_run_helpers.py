@@ -10,14 +10,18 @@ import numpy as np
 import pytest
 
 from mvoformer.runtime import geometry as G
-from mvoformer.runtime.gt_steps import GroundTruthSteps, require_common_timestamps
-from mvoformer.runtime.preprocess import InputError
+from mvoformer.runtime.camera import parse_intrinsics
+from mvoformer.runtime.errors import InputError
 from mvoformer.runtime.frames import FrameSource
-from mvoformer.runtime.run_inputs import open_input
-from mvoformer.runtime.run_outputs import (MotionWriter, check_outputs, check_writable, default_output, read_motions,
-                                           run_header)
-from mvoformer.runtime.run_report import Progress, RunResult, format_summary, stage_table, warnings_to_stderr
-from mvoformer.runtime.trajectory import Trajectory
+from mvoformer.runtime.gt_steps import GroundTruthSteps, require_common_timestamps
+from mvoformer.runtime.model_dir import DEFAULT_MODEL_DIR
+from mvoformer.runtime.pose_chain import ScaleMode
+from mvoformer.runtime.run.inputs import open_input
+from mvoformer.runtime.run.options import RunOptions
+from mvoformer.runtime.run.outputs import MotionWriter, check_outputs, check_writable, default_output, read_motions
+from mvoformer.runtime.run.plan import plan
+from mvoformer.runtime.run.report import Progress, RunResult, format_summary, stage_table, warnings_to_stderr
+from mvoformer.runtime.trajectory import OutputFormat, Trajectory
 
 
 class Clock:
@@ -140,14 +144,16 @@ def test_motion_writer_round_trip(tmp_path):
     np.testing.assert_allclose(read_motions(tmp_path / "m.txt"), motions, rtol=1e-9)
 
 
-def test_header_names_input_model_scale_and_convention():
-    lines = run_header(source="v.mp4", kind="video", clock="video container presentation time", frame_size=(480, 640),
-                       model_path="m", configuration="full", flow_source="sea_raft", model_size=(480, 640),
-                       intrinsics=(500.0, 500.0, 320.0, 240.0), distortion=(0.1, 0.0, 0.0, 0.0), resize="cover",
-                       scale="unit", fmt="kitti", convention="camera", stride=2)
-    assert lines[1:] == [
-        "input: v.mp4 (video, 640x480 frames, start 0, stride 2); timestamps: video container presentation time",
-        "model: m (full, sea_raft flow, input 640x480)",
+def test_header_names_input_model_scale_and_convention(tmp_path):
+    """The plan describes its run: the bundled model on a 640x480 image folder."""
+    for i in range(4):
+        cv2.imwrite(str(tmp_path / f"{i:06d}.png"), np.full((480, 640), 10 * i, np.uint8))
+    run = plan(RunOptions(str(tmp_path), intrinsics="500,500,320,240", distortion="0.1,0,0,0", stride=2,
+                          output=tmp_path / "t.txt", fmt=OutputFormat.KITTI, scale=ScaleMode.UNIT))
+    assert run.header()[1:] == [
+        f"input: {tmp_path} (images, 640x480 frames, start 0, stride 2); timestamps: image file names (or index / "
+        "fps where names only count frames)",
+        f"model: {DEFAULT_MODEL_DIR} (flow_only, dis flow, input 320x240)",
         "intrinsics: fx 500 fy 500 cx 320 cy 240 (pixels of the input frames); distortion: 0.1,0,0,0; resize: cover",
         "scale: unit: every step has length 1",
         "poses: camera-to-world, first pose identity, camera convention (x right, y down, z forward)",
@@ -181,8 +187,6 @@ def test_ground_truth_without_timestamps_takes_the_frame_clock(tmp_path):
 
 
 def test_calibration_file_gives_intrinsics_and_distortion(tmp_path):
-    from mvoformer.runtime.run_inputs import parse_intrinsics
-
     calib = tmp_path / "calib.txt"
     calib.write_text("# fx fy cx cy k1 k2 p1 p2\n458.654 457.296 367.215 248.375 -0.28 0.07 0.0002 0.00002\n")
     k, dist = parse_intrinsics(str(calib))

@@ -7,14 +7,15 @@ import cv2
 import numpy as np
 import pytest
 
-from mvoformer.runtime.preprocess import Intrinsics, intrinsics_layer
-from mvoformer.runtime.run_outputs import read_motions
+from mvoformer.runtime.camera import Intrinsics
+from mvoformer.runtime.preprocess import intrinsics_layer
+from mvoformer.runtime.run.outputs import read_motions
 
 torch = pytest.importorskip("torch")
 
 from mvoformer.export.parity import parity  # noqa: E402
 from mvoformer.export.registry import PIPELINE_MOTION_TOLERANCE  # noqa: E402
-from mvoformer.export.testing import TINY_SIZE, tiny_model_dir, tiny_models  # noqa: E402
+from tests.support.tiny_models import TINY_SIZE, tiny_model_dir, tiny_models  # noqa: E402
 from mvoformer.models.pipeline import TorchPipeline  # noqa: E402
 
 FRAMES = 6

@@ -1,5 +1,6 @@
 """What one odometry run reads: the frames (video, image folder, glob or dataset folder), the camera
-calibration and the optional ground truth, resolved and checked before any model is loaded.
+calibration and the optional ground truth, resolved and checked before any model is loaded (the
+intrinsics' values are checked against the first decoded frame, by the plan).
 
 Ground truth always ends up stamped on the frames' clock: files without timestamps (KITTI, TartanAir)
 pair line i with source frame i, so they take the timestamp frame i has (its name's, or i / fps).
@@ -13,8 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
+from mvoformer.runtime.camera import Intrinsics, parse_distortion, parse_intrinsics
+from mvoformer.runtime.errors import InputError
 from mvoformer.runtime.frames import FrameSource
-from mvoformer.runtime.preprocess import InputError, Intrinsics, check_focal_lengths, parse_numbers
 from mvoformer.runtime.trajectory import Trajectory, read_trajectory
 
 log = logging.getLogger("mvoformer")
@@ -24,8 +26,8 @@ log = logging.getLogger("mvoformer")
 class RunInput:
     """The resolved input of a run.
 
-    kind: "video", "images" or a dataset kind ("kitti", ...); intrinsics: (fx, fy, cx, cy) pixels of the
-    decoded frames, checked against the first frame's size later; ground_truth: on the frames' clock.
+    kind: "video", "images" or a dataset kind ("kitti", ...); intrinsics: pixels of the decoded frames,
+    checked against the first frame's size by the plan; ground_truth: on the frames' clock.
     """
 
     source: str
@@ -55,29 +57,6 @@ class RunInput:
         if f.is_video:
             return indices / f.rate
         return np.asarray(f.times, dtype=np.float64)[indices]
-
-
-def parse_intrinsics(text: str | None) -> tuple[Intrinsics | None, tuple[float, ...] | None]:
-    """'fx,fy,cx,cy', or a calibration file holding ``fx fy cx cy [k1 k2 p1 p2 [k3]]`` on its first line
-    that is not a ``#`` comment (the DPVO / DROID-SLAM format) -> (Intrinsics, the file's distortion or None).
-
-    The focal lengths are checked here, the principal point against the first frame's size
-    (`check_intrinsics`) once it is decoded."""
-    if text is None:
-        return None, None
-    path = Path(text)
-    if path.is_file():
-        lines = [ln.strip() for ln in path.read_text(errors="replace").splitlines()]
-        line = next((ln for ln in lines if ln and not ln.startswith("#")), "")
-        values = parse_numbers(line, f"--intrinsics file {path}", (4, 8, 9))
-        k, dist = Intrinsics(*values[:4]), (tuple(values[4:]) or None)
-    else:
-        k, dist = Intrinsics(*parse_numbers(text, "--intrinsics", (4,))), None
-    return check_focal_lengths(k), dist
-
-
-def parse_distortion(text: str | None) -> tuple[float, ...] | None:
-    return None if text is None else parse_numbers(text, "--distortion", (4, 5))
 
 
 def _stamp(gt: Trajectory, frames: FrameSource, where: str) -> Trajectory:

@@ -17,8 +17,8 @@ import cv2
 import numpy as np
 
 from mvoformer.runtime.contract import MOTION_FRAME
+from mvoformer.runtime.errors import InputError
 from mvoformer.runtime.line_writer import LineWriter, comment_lines
-from mvoformer.runtime.preprocess import InputError
 
 TRAJECTORY_SUFFIX = "_traj.txt"
 
@@ -79,8 +79,9 @@ def check_outputs(outputs: dict[str, Path | None], input_path: str | None = None
 class MotionWriter(LineWriter):
     """The raw network motions, one line per frame pair ``tx ty tz rx ry rz``, flushed per line.
 
-    Each line is the motion of frame t in frame t-1 as the decoder outputs it (already times pose_std,
-    NED camera frame, before any scale mode); line k belongs to the pair of trajectory poses k and k+1.
+    Each line is the motion of frame t in frame t-1 as the motion source gives it (the pose network's output,
+    already times pose_std, NED camera frame, before any scale mode and any back end); line k belongs to the
+    pair of trajectory poses k and k+1.
     """
 
     def __init__(self, path: str | Path, header: Iterable[str] = ()):
@@ -99,45 +100,3 @@ def read_motions(path: str | Path) -> np.ndarray:
     """(N, 6) motions of a file written by `MotionWriter`."""
     rows = [line.split() for line in Path(path).read_text().splitlines() if line.strip() and not line.startswith("#")]
     return np.array(rows, dtype=np.float64).reshape(-1, 6)
-
-
-SCALE_NOTES = {
-    "network": "translation as the network predicts it (monocular: the trajectory's scale is arbitrary)",
-    "unit": "every step has length 1",
-    "gt": "every step rescaled to the ground-truth motion norm of its frame pair (TartanVO protocol)",
-}
-FORMAT_NOTES = {
-    "tum": "tum: timestamp tx ty tz qx qy qz qw, timestamps in seconds",
-    "kitti": "kitti: 3x4 row-major camera-to-world, no timestamps",
-    "tartanair": "tartanair: tx ty tz qx qy qz qw, no timestamps",
-}
-CONVENTION_NOTES = {"camera": "x right, y down, z forward", "ned": "x forward, y right, z down"}
-
-
-def package_version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("mvoformer")
-    except PackageNotFoundError:
-        return "unknown"
-
-
-def run_header(*, source: str, kind: str, clock: str, frame_size: tuple[int, int], model_path: str,
-               configuration: str, flow_source: str, model_size: tuple[int, int], intrinsics: tuple[float, ...],
-               distortion: tuple[float, ...] | None, resize: str, scale: str, fmt: str, convention: str,
-               start: int = 0, stride: int = 1, gt_source: str | None = None) -> list[str]:
-    """The comment lines that say what a trajectory file is (the writer adds ``# convention: ...``)."""
-    h, w = frame_size
-    k = " ".join(f"{n} {v:.10g}" for n, v in zip(("fx", "fy", "cx", "cy"), intrinsics))
-    dist = ",".join(f"{v:.10g}" for v in distortion) if distortion else "none"
-    scale_note = SCALE_NOTES[scale] + (f", from {gt_source}" if scale == "gt" and gt_source else "")
-    return [
-        f"mvo-run (mvoformer {package_version()}): MVOFormer monocular visual odometry",
-        f"input: {source} ({kind}, {w}x{h} frames, start {start}, stride {stride}); timestamps: {clock}",
-        f"model: {model_path} ({configuration}, {flow_source} flow, input {model_size[1]}x{model_size[0]})",
-        f"intrinsics: {k} (pixels of the input frames); distortion: {dist}; resize: {resize}",
-        f"scale: {scale}: {scale_note}",
-        f"poses: camera-to-world, first pose identity, {convention} convention ({CONVENTION_NOTES[convention]})",
-        f"format: {FORMAT_NOTES[fmt]}",
-    ]

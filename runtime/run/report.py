@@ -12,14 +12,15 @@ import sys
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import IO, Callable
 
-import numpy as np
+from mvoformer.runtime.contract import Graph
 
 TTY_REFRESH_S = 0.1  # redraw at most this often on a terminal
 LOG_INTERVAL_S = 30.0  # one plain line this often elsewhere
-STAGE_ORDER = ("preprocess", "flow_features", "dino", "flow", "dis_flow", "decoder")
+STAGE_ORDER = ("preprocess", Graph.FLOW_FEATURES.value, Graph.DINO.value, Graph.FLOW.value, "dis_flow",
+               Graph.POSE_NETWORK.value)  # the stage table's rows, in the order a pair runs them
 
 
 def _isatty(stream: IO[str]) -> bool:
@@ -119,16 +120,15 @@ class WarningHandler(logging.Handler):
 
 @dataclass
 class RunResult:
-    """What a run did. timestamps/poses: (N,) and N (4, 4) camera-to-world, kept only when asked for."""
+    """What a run did, and what it has to say about it (``report``: the summary, evaluation and plot lines)."""
 
     frames: int = 0  # poses written
     motions: int = 0  # motions written (frames - 1 once running)
     skipped: int = 0  # corrupt frames passed over
     seconds: float = 0.0  # wall time of the tracking loop
     interrupted: bool = False
-    error: Exception | None = None
-    timestamps: list[float] = field(default_factory=list)
-    poses: list[np.ndarray] = field(default_factory=list)
+    error: Exception | None = None  # an input error mid-stream, or too few frames: the run's exit status
+    report: str = ""
 
     @property
     def fps(self) -> float:

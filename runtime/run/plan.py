@@ -1,0 +1,186 @@
+"""The mvo-run use case: `plan` checks everything a run needs, `RunPlan.execute` runs it.
+
+`plan` makes every check once, cheapest first, before any output is opened: the options, the input and
+its calibration, the ground truth (``--scale gt`` needs it; it must share timestamps with the frames), the
+output paths, the first decoded frame (the intrinsics must fit its size), the model directory, and last
+the onnxruntime sessions. Bad input is a one-line error (`runtime.errors`); nothing has been written.
+
+`RunPlan.execute` opens the files and streams: each final pose (and its raw motion) is written and flushed
+as it comes. The first Ctrl-C lets the current frame finish, flushes the trajectory stage into the files
+and stops; a second stops at once. An input error mid-stream (a frame of another size) stops the run the
+same way, keeping what was written; it is returned in the result, as is a stream of fewer than two frames.
+Then come the summary and, with ground truth or ``--plot``, the evaluation and the plot.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from contextlib import ExitStack
+from dataclasses import dataclass
+from itertools import chain
+from pathlib import Path
+
+from mvoformer.runtime import model_dir as model_dirs
+from mvoformer.runtime.camera import check_intrinsics
+from mvoformer.runtime.errors import InputError
+from mvoformer.runtime.frames import Frame
+from mvoformer.runtime.gt_steps import GroundTruthSteps, require_common_timestamps
+from mvoformer.runtime.model_dir import ModelError, ModelSpec, load_model_dir
+from mvoformer.runtime.odometry import Odometry, Pose
+from mvoformer.runtime.pose_chain import ScaleMode
+from mvoformer.runtime.run.evaluate import evaluate_and_plot
+from mvoformer.runtime.run.inputs import RunInput, open_input
+from mvoformer.runtime.run.loop import PoseLog, StopOnSignal, track_frames
+from mvoformer.runtime.run.options import RunOptions
+from mvoformer.runtime.run.outputs import MotionWriter, check_outputs, default_output
+from mvoformer.runtime.run.report import Progress, RunResult, WarningHandler, format_summary
+from mvoformer.runtime.trajectory import OutputFormat, TrajectoryWriter
+from mvoformer.runtime.version import package_version
+
+SCALE_NOTES = {
+    ScaleMode.NETWORK: "translation as the network predicts it (monocular: the trajectory's scale is arbitrary)",
+    ScaleMode.UNIT: "every step has length 1",
+    ScaleMode.GT: "every step rescaled to the ground-truth motion norm of its frame pair (TartanVO protocol)",
+}
+FORMAT_NOTES = {
+    OutputFormat.TUM: "tum: timestamp tx ty tz qx qy qz qw, timestamps in seconds",
+    OutputFormat.KITTI: "kitti: 3x4 row-major camera-to-world, no timestamps",
+    OutputFormat.TARTANAIR: "tartanair: tx ty tz qx qy qz qw, no timestamps",
+}
+CONVENTION_NOTES = {"camera": "x right, y down, z forward", "ned": "x forward, y right, z down"}
+
+
+@dataclass(frozen=True, eq=False)
+class RunPlan:
+    """A checked run, ready to execute once: its inputs, outputs, model and odometry."""
+
+    options: RunOptions
+    input: RunInput
+    output: Path  # the trajectory file
+    spec: ModelSpec
+    frame_size: tuple[int, int]  # (height, width) of the decoded frames
+    frames: Iterator[Frame]  # the first frame (decoded by the plan) and the rest
+    odometry: Odometry
+    steps: GroundTruthSteps | None  # scale mode gt: each pair's step length
+
+    def header(self) -> list[str]:
+        """The comment lines that say what the files hold (the trajectory writer adds ``# convention:``)."""
+        src, o = self.input, self.options
+        h, w = self.frame_size
+        k = " ".join(f"{n} {v:.10g}" for n, v in zip(("fx", "fy", "cx", "cy"), src.intrinsics.as_tuple()))
+        dist = ",".join(f"{v:.10g}" for v in src.distortion) if src.distortion else "none"
+        gt_note = f", from {src.ground_truth_source}" if o.scale is ScaleMode.GT and src.ground_truth_source else ""
+        convention = self.convention
+        return [
+            f"mvo-run (mvoformer {package_version()}): MVOFormer monocular visual odometry",
+            f"input: {src.source} ({src.kind}, {w}x{h} frames, start {src.frames.start}, stride "
+            f"{src.frames.stride}); timestamps: {src.clock}",
+            f"model: {self.spec.path} ({self.spec.configuration.value}, {self.spec.flow_source.value} flow, "
+            f"input {self.spec.input_size[1]}x{self.spec.input_size[0]})",
+            f"intrinsics: {k} (pixels of the input frames); distortion: {dist}; resize: {o.resize.value}",
+            f"scale: {o.scale.value}: {SCALE_NOTES[o.scale]}{gt_note}",
+            f"poses: camera-to-world, first pose identity, {convention} convention ({CONVENTION_NOTES[convention]})",
+            f"format: {FORMAT_NOTES[o.fmt]}",
+        ]
+
+    @property
+    def convention(self) -> str:
+        """The axes of the written poses: TartanAir files are NED, the others camera convention."""
+        return "ned" if self.options.fmt is OutputFormat.TARTANAIR else "camera"
+
+    def execute(self, warnings: WarningHandler | None = None) -> RunResult:
+        """Track every frame into the files; the result holds what was done and the report to print."""
+        o = self.options
+        progress = Progress(len(self.input.frames))
+        if warnings is not None:
+            warnings.progress = progress  # warnings clear the progress line first
+        keep = PoseLog() if self.input.ground_truth is not None or o.plot is not None else None
+        result = RunResult()
+        header = self.header()
+        t0 = time.perf_counter()
+        with ExitStack() as files, StopOnSignal() as stop:
+            trajectory = files.enter_context(TrajectoryWriter(self.output, o.fmt.value, header, "camera"))
+            motions = files.enter_context(MotionWriter(o.motions, header)) if o.motions is not None else None
+
+            def write(pose: Pose) -> None:
+                trajectory.write(pose.matrix, pose.timestamp)
+                if pose.motion is not None:
+                    if motions is not None:
+                        motions.write(pose.motion)
+                    result.motions += 1
+                result.frames += 1
+                if keep is not None:
+                    keep.add(pose)
+                progress.update(result.frames)
+
+            try:
+                for pose in track_frames(self.odometry, self.frames, self.steps, stop=lambda: stop.requested):
+                    write(pose)
+            except KeyboardInterrupt:  # a second Ctrl-C: stop at once
+                result.interrupted = True
+            except (ValueError, OSError) as error:  # bad input mid-stream: stop, keep the files
+                result.error = error
+                for pose in self.odometry.finish():  # the frames a stage held are as good as those written
+                    write(pose)
+            result.interrupted = result.interrupted or stop.requested
+        result.seconds = time.perf_counter() - t0
+        progress.close()
+        result.skipped = self.input.frames.skipped
+        if result.error is None and not result.interrupted and result.frames < 2:
+            result.error = InputError(f"fewer than two frames of {o.input} decode: no motion to estimate (the "
+                                      f"trajectory holds {result.frames} pose)")
+        result.report = "\n".join(self._report(result, keep))
+        return result
+
+    def _report(self, result: RunResult, keep: PoseLog | None) -> list[str]:
+        o, times = self.options, self.odometry.times
+        lines = [f"providers:     {', '.join(self.odometry.providers)}",
+                 format_summary(result, times.seconds, times.calls, trajectory=str(self.output),
+                                motions=None if o.motions is None else str(o.motions),
+                                gt_unmatched=self.steps.unmatched if self.steps else 0, t_max_diff=o.t_max_diff)]
+        if keep is not None and len(keep) >= 2:
+            lines += evaluate_and_plot(keep.trajectory(), self.input.ground_truth, self.input.ground_truth_source,
+                                       str(self.output), o.plot, o.t_max_diff)
+        return lines
+
+
+def plan(options: RunOptions) -> RunPlan:
+    """Check everything a run needs (see the module docstring); raises a one-line error, writes nothing."""
+    o = options
+    if o.threads is not None and o.threads < 1:
+        raise InputError(f"--threads must be at least 1, got {o.threads}")
+    src = open_input(o.input, o.dataset.value if o.dataset else None, o.intrinsics, o.distortion, o.gt, o.fps,
+                     o.start, o.stride, o.max_frames)
+    if o.scale is ScaleMode.GT and src.ground_truth is None:
+        raise InputError("--scale gt needs ground truth: --gt FILE, or a --dataset folder that has it")
+    if src.ground_truth is not None:
+        require_common_timestamps(src.ground_truth, src.planned_timestamps(), o.t_max_diff, src.ground_truth_source)
+    output = o.output or default_output(o.input)
+    check_outputs({"--output": output, "--motions": o.motions, "--plot": o.plot}, o.input)
+    first, frames = _first_frame(src)
+    spec = _model_spec(o.model)
+    steps = GroundTruthSteps(src.ground_truth, o.t_max_diff) if o.scale is ScaleMode.GT else None
+    odometry = Odometry(spec, intrinsics=src.intrinsics, distortion=src.distortion, device=o.device,
+                        threads=o.threads, scale=o.scale, resize=o.resize)
+    return RunPlan(o, src, output, spec, first.image.shape[:2], chain([first], frames), odometry, steps)
+
+
+def _first_frame(src: RunInput) -> tuple[Frame, Iterator[Frame]]:
+    """The first decodable frame, its size checking the intrinsics, and the iterator that goes on after it."""
+    frames = iter(src.frames)
+    first = next(frames, None)  # a video with no decodable frame raises its own InputError here
+    if first is None:
+        raise InputError(f"no frame of {src.source} decodes")
+    height, width = first.image.shape[:2]
+    check_intrinsics(src.intrinsics, width, height)
+    return first, frames
+
+
+def _model_spec(model: Path | None) -> ModelSpec:
+    """The model directory, checked (graphs present, sha256 as listed)."""
+    bundled = model_dirs.DEFAULT_MODEL_DIR  # read at call time: an install may lack the assets
+    if model is None and not bundled.is_dir():
+        raise ModelError(f"no --model given and the bundled default model is not installed ({bundled}): "
+                         "pass --model DIR (a folder made by mvo-export)")
+    return load_model_dir(model)

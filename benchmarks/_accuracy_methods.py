@@ -1,8 +1,11 @@
 """The two methods of the accuracy benchmark on one decoded sequence, and their scores.
 
-network:   `runtime.Odometry` with the model directory, ``--scale network`` (translation as predicted).
-classical: `benchmarks.classical.ClassicalVO` (DIS flow -> essential matrix -> recoverPose) at the model's
-           input size, so both see the same preprocessed pixels; its steps have unit length.
+network:   `runtime.odometry.Odometry` with the model directory, ``--scale network`` (translation as predicted).
+classical: the same `Odometry` with the classical motion source (`runtime.motion.classical.ClassicalMotion`:
+           DIS flow -> essential matrix -> recoverPose) at the model's input size, so both see the same
+           preprocessed pixels; its steps have unit length.
+
+Both go through the runtime's one tracking loop (`runtime.run.loop.track_frames`).
 
 Scores (`score`), each computed on its own so that one that cannot be (a Sim(3) alignment of an estimate
 that never moves, no RPE pair) is reported with its reason while the others still are:
@@ -14,7 +17,7 @@ that never moves, no RPE pair) is reported with its reason while the others stil
     mean_translation   mean |t| of the raw estimated motions per frame (network scale; the classical
                        baseline's steps are 1, or 0 where it found no parallax)
     mean_rotation_deg  mean rotation angle of the raw estimated motions per frame, deg
-    fps                frames / seconds spent in ``track`` (decoding and model loading excluded)
+    fps                frames / seconds of the tracking loop (frames decoded beforehand, model loading excluded)
 """
 
 from __future__ import annotations
@@ -25,17 +28,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mvoformer.runtime.evaluation import EvaluationError, evaluate
+from mvoformer.runtime.frames import Frame
 from mvoformer.runtime.model_dir import ModelSpec
+from mvoformer.runtime.motion.classical import ClassicalMotion
 from mvoformer.runtime.odometry import Odometry
 from mvoformer.runtime.pose_chain import ScaleMode
-from mvoformer.runtime.trajectory import Convention, Trajectory
+from mvoformer.runtime.run.loop import PoseLog, track_frames
+from mvoformer.runtime.trajectory import Trajectory
 
-try:  # imported as benchmarks._accuracy_methods (tests)
-    from benchmarks._accuracy_sequences import EvalSequence
-    from benchmarks.classical import ClassicalVO, motion_summary
-except ModuleNotFoundError:  # run as a script: benchmarks/ is sys.path[0]
-    from _accuracy_sequences import EvalSequence
-    from classical import ClassicalVO, motion_summary
+from benchmarks._accuracy_sequences import EvalSequence
+from benchmarks.classical import motion_summary
 
 METHODS = ("network", "classical")
 METRICS = ("ate_sim3_m", "ate_gt_scale_m", "rpe_rot_deg", "mean_translation", "mean_rotation_deg", "fps")
@@ -44,7 +46,7 @@ METRICS = ("ate_sim3_m", "ate_gt_scale_m", "rpe_rot_deg", "mean_translation", "m
 @dataclass(frozen=True, eq=False)
 class MethodRun:
     """One method on one sequence: trajectory (N poses, camera convention, the frames' timestamps), raw
-    motions (N - 1, 6) NED [t, rotvec] before any scale mode, seconds inside ``track``, details for JSON."""
+    motions (N - 1, 6) NED [t, rotvec] before any scale mode, seconds of the tracking loop, details for JSON."""
 
     trajectory: Trajectory
     motions: np.ndarray
@@ -52,35 +54,33 @@ class MethodRun:
     details: dict = field(default_factory=dict)
 
 
-def track_all(vo, seq: EvalSequence) -> tuple[Trajectory, np.ndarray, float]:
-    """Feed every frame to ``vo`` (an `Odometry` or a `ClassicalVO`); only ``track`` is timed."""
-    poses, motions, seconds = [], [], 0.0
-    for image, stamp in zip(seq.frames, seq.timestamps):
-        t0 = time.perf_counter()
-        pose = vo.track(image, float(stamp))
-        seconds += time.perf_counter() - t0
-        poses.append(pose.matrix)
-        if pose.motion is not None:
-            motions.append(pose.motion)
-    trajectory = Trajectory(np.stack(poses), seq.timestamps, Convention.CAMERA.value)
-    return trajectory, np.asarray(motions, dtype=np.float64).reshape(-1, 6), seconds
-
-
-def _stage_ms(times) -> dict:
-    return {k: 1e3 * v / max(times.calls[k], 1) for k, v in times.seconds.items()}
+def track_all(vo: Odometry, seq: EvalSequence) -> tuple[Trajectory, np.ndarray, float]:
+    """Every frame of ``seq`` through the tracking loop, which alone is timed (the frames are decoded)."""
+    frames = (Frame(i, float(stamp), image, f"frame {i}") for i, (image, stamp) in
+              enumerate(zip(seq.frames, seq.timestamps)))
+    poses = PoseLog()
+    t0 = time.perf_counter()
+    for pose in track_frames(vo, frames):
+        poses.add(pose)
+    seconds = time.perf_counter() - t0
+    return poses.trajectory(), poses.motion_array(), seconds
 
 
 def run_network(seq: EvalSequence, spec: ModelSpec, device: str, threads: int) -> MethodRun:
-    vo = Odometry(spec, seq.intrinsics, seq.distortion, device=device, threads=threads, scale=ScaleMode.NETWORK)
+    vo = Odometry(spec, intrinsics=seq.intrinsics, distortion=seq.distortion, device=device, threads=threads,
+                  scale=ScaleMode.NETWORK)
     trajectory, motions, seconds = track_all(vo, seq)
-    return MethodRun(trajectory, motions, seconds, {"providers": vo.providers, "stage_ms_per_call": _stage_ms(vo.times)})
+    return MethodRun(trajectory, motions, seconds, {"providers": vo.providers,
+                                                             "stage_ms_per_call": vo.times.ms_per_call()})
 
 
 def run_baseline(seq: EvalSequence, input_size: tuple[int, int]) -> MethodRun:
-    vo = ClassicalVO(seq.classical_intrinsics, seq.distortion, input_size, scale=ScaleMode.NETWORK)
+    source = ClassicalMotion(input_size)
+    vo = Odometry(intrinsics=seq.classical_intrinsics, distortion=seq.distortion, scale=ScaleMode.NETWORK,
+                  motion=source)
     trajectory, motions, seconds = track_all(vo, seq)
-    vo.stats.seconds = vo.stats.cpu_seconds = seconds  # summary() reads them; only wall time is measured here
-    s = vo.stats.summary()
+    source.stats.seconds = source.stats.cpu_seconds = seconds  # summary() reads them; only wall time is measured
+    s = source.stats.summary()
     keep = ("pairs", "degenerate", "degenerate_by_reason", "mean_points", "mean_inliers", "stage_ms_per_call")
     return MethodRun(trajectory, motions, seconds, {k: s[k] for k in keep if k in s})
 

@@ -11,10 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-try:  # imported as benchmarks._accuracy_report (tests)
-    from benchmarks._accuracy_methods import METHODS, METRICS
-except ModuleNotFoundError:  # run as a script: benchmarks/ is sys.path[0]
-    from _accuracy_methods import METHODS, METRICS
+from benchmarks._accuracy_methods import METHODS, METRICS
 
 METHOD_LABELS = {"network": "MVOFormer", "classical": "classical"}
 METHOD_SHORT = {"network": "net", "classical": "cv"}

@@ -109,10 +109,10 @@ def render_synthetic(i: int, n_frames: int, size: tuple[int, int], seed0: int = 
     t0 = time.perf_counter()
     kind, seed = synthetic_kind(i), seed0 + i
     plan = plan_sequence(SequenceSpec(kind, n_frames, size[0], size[1], seed, fps=SYNTHETIC_FPS))
-    frames = tuple(cv2.cvtColor(render(plan.scene, plan.intrinsics, plan.poses[k], k, 1)[0], cv2.COLOR_RGB2BGR)
+    frames = tuple(cv2.cvtColor(render(plan.scene, plan.camera, plan.poses[k], k, 1)[0], cv2.COLOR_RGB2BGR)
                    for k in range(n_frames))  # (H, W, 3) BGR, as cv2 would decode the clip
     stamps = np.arange(n_frames, dtype=np.float64) / SYNTHETIC_FPS
-    k = plan.intrinsics
+    k = plan.camera.intrinsics
     gt = Trajectory(plan.poses, stamps, Convention.CAMERA.value)
     info = {"source": f"mvoformer.models.synthetic seed {seed}", "kind": kind.value, "seed": seed,
             "frames": n_frames, "image_size": list(size), "fps": SYNTHETIC_FPS,

@@ -1,4 +1,4 @@
-"""What every benchmark record carries: date, machine, commit and versions (style.md).
+"""What every benchmark record carries: date, machine, commit and versions (docs/design.md, "Benchmarks").
 
 The runtime's dependencies only (numpy, OpenCV, onnxruntime), so the benchmarks run where the runtime does.
 """
@@ -10,12 +10,13 @@ import os
 import platform
 import shutil
 import subprocess
-from importlib.metadata import version
 from pathlib import Path
 
 import cv2
 import numpy as np
 import onnxruntime
+
+from mvoformer.runtime.version import package_version
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -65,8 +66,8 @@ def gpu_model() -> str | None:
 
 
 def provenance() -> dict:
-    """Date, machine, commit and the runtime's versions of a benchmark record (style.md: every record
-    carries them); a benchmark adds what else it depends on (torch)."""
+    """Date, machine, commit and the runtime's versions of a benchmark record (every record carries them);
+    a benchmark adds what else it depends on (torch)."""
     return {
         "date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
         "machine": {"host": platform.node(), "platform": platform.platform(), "processor": platform.processor(),
@@ -74,5 +75,5 @@ def provenance() -> dict:
                     "machine": platform.machine()},
         "commit": git_commit(),
         "versions": {"python": platform.python_version(), "numpy": np.__version__, "opencv": cv2.__version__,
-                     "onnxruntime": onnxruntime.__version__, "mvoformer": version("mvoformer")},
+                     "onnxruntime": onnxruntime.__version__, "mvoformer": package_version()},
     }

@@ -80,6 +80,6 @@ def _synthetic(count: int, size: tuple[int, int], seed: int) -> Clip:
     if count < 2:
         raise FramesError(f"the run needs at least 2 frames, got {count}")
     plan = plan_sequence(SequenceSpec(MotionKind.DRIVING, count, size[0], size[1], seed))
-    k = plan.intrinsics
+    k = plan.camera.intrinsics
     frames = tuple(f.image for f in iter_frames(plan))  # (H, W, 3) uint8 RGB
     return Clip(f"synthetic driving (seed {seed}, {size[1]}x{size[0]} RGB)", frames, (k.fx, k.fy, k.cx, k.cy), False)

@@ -3,7 +3,7 @@
 
 Full size: ``MVOFormer.pth`` as the official ``Tool/Utils/load_save.py`` saves it (full configuration,
 DINOv3 ViT-S+/16 inside under ``dinov3.dinov3.*``) and a released-layout Sea-RAFT state dict of the asked
-variant (L = M weights run for 12 iterations). Tiny: ``export.testing.write_tiny_checkpoints`` at 128x160.
+variant (L = M weights run for 12 iterations). Tiny: the test suite's ``tests/support/tiny_models.py`` at 128x160.
 The export runs ``mvo-export`` in a child process, so the benchmark process's peak RSS is not the
 exporter's. The cache key holds the package version, the commit and a digest of the sources the graphs
 are built from, so a changed exporter or model re-exports.
@@ -17,13 +17,11 @@ import shutil
 import subprocess
 import sys
 from dataclasses import dataclass
-from importlib.metadata import version
 from pathlib import Path
 
-try:
-    from benchmarks._common import ROOT, git_commit
-except ModuleNotFoundError:  # run as a script: benchmarks/ is sys.path[0]
-    from _common import ROOT, git_commit
+from mvoformer.runtime.version import package_version
+
+from benchmarks._common import ROOT, git_commit
 
 FULL_SIZE = (480, 640)
 SOURCE_DIRS = ("export", "models", "runtime")  # what a graph (and its checks) is built from
@@ -71,7 +69,7 @@ def default_cache_root() -> Path:
 
 def cache_key(variant: str, tiny: bool, seed: int) -> str:
     commit = (git_commit() or "nocommit")[:12]
-    return f"{version('mvoformer')}-{commit}-{source_digest()[:12]}-{'tiny' if tiny else 'full'}-{variant}-s{seed}"
+    return f"{package_version()}-{commit}-{source_digest()[:12]}-{'tiny' if tiny else 'full'}-{variant}-s{seed}"
 
 
 def random_model(cache_root: Path, variant: str = "S", tiny: bool = False, seed: int = 0,
@@ -116,7 +114,7 @@ def export(sources: Sources, out: Path, size: tuple[int, int]) -> None:
 
 
 def _tiny_size() -> tuple[int, int]:
-    from mvoformer.export.testing import TINY_SIZE
+    from tests.support.tiny_models import TINY_SIZE
 
     return tuple(TINY_SIZE)
 
@@ -133,7 +131,7 @@ def _write_checkpoints(work: Path, variant: str, tiny: bool, seed: int) -> Sourc
     import torch
 
     if tiny:
-        from mvoformer.export.testing import write_tiny_checkpoints
+        from tests.support.tiny_models import write_tiny_checkpoints
 
         ck = write_tiny_checkpoints(work / "checkpoints", seed=seed)
         return Sources(ck.mvoformer, ck.sea_raft)

@@ -1,11 +1,11 @@
 """The ONNX Runtime side of benchmarks/fps.py: ``mvoformer.runtime.odometry.Odometry``, what users run.
 
 One ``step`` = one ``Odometry.track`` call (preprocessing, the per-frame graphs of the new frame, the flow
-and decoder graphs of the pair, pose chaining); its per-graph seconds are read from ``Odometry.times``.
-numpy, OpenCV and onnxruntime only: run as a script it is the ORT memory probe, a child process that never
+and pose-network graphs of the pair, pose chaining); its per-graph seconds are read from ``Odometry.times``.
+numpy, OpenCV and onnxruntime only: run as a module it is the ORT memory probe, a child process that never
 imports torch (as a user's runtime process):
 
-    python benchmarks/_fps_ort.py MODEL_DIR FRAMES.npz --threads 2 --device cpu   # prints one JSON line
+    python -m benchmarks._fps_ort MODEL_DIR FRAMES.npz --threads 2 --device cpu   # prints one JSON line
 """
 
 from __future__ import annotations
@@ -22,10 +22,7 @@ import numpy as np
 
 from mvoformer.runtime.odometry import Odometry
 
-try:
-    from benchmarks._fps_frames import Clip, load_saved
-except ModuleNotFoundError:  # run as a script: benchmarks/ is sys.path[0]
-    from _fps_frames import Clip, load_saved
+from benchmarks._fps_frames import Clip, load_saved
 
 
 @dataclass(frozen=True)
@@ -46,7 +43,7 @@ class OrtSide:
     def step(self, frame: np.ndarray) -> Step:
         before = dict(self.vo.times.seconds)
         t0 = time.perf_counter()
-        pose = self.vo.track(frame)
+        (pose,) = self.vo.track(frame)  # one final pose per frame: no back end
         seconds = time.perf_counter() - t0
         stages = {k: v - before.get(k, 0.0) for k, v in self.vo.times.seconds.items() if v != before.get(k, 0.0)}
         return Step(seconds, stages, pose.motion)

@@ -1,8 +1,9 @@
 """Where ONNX Runtime spends each graph's time: its own profiler (``SessionOptions.enable_profiling``),
 per node and per operator type, on the session options the runtime uses (``runtime.providers``).
 
-Each graph runs ``1 + runs`` times on one real pair's inputs (computed by the graphs themselves); the
-first run (allocations, kernel selection) is dropped by splitting the trace at its ``model_run`` events.
+Each graph runs ``1 + runs`` times on one real pair's inputs (computed by the graphs themselves, chained by
+the runtime's `GraphChain`); the first run (allocations, kernel selection) is dropped by splitting the
+trace at its ``model_run`` events.
 Operator types are those of the optimised graph (``FusedConv``, ``FusedMatMul``, ...). numpy +
 onnxruntime only.
 """
@@ -17,7 +18,8 @@ from pathlib import Path
 import numpy as np
 import onnxruntime as ort
 
-from mvoformer.runtime.contract import Configuration, Graph
+from mvoformer.runtime.contract import Graph
+from mvoformer.runtime.graph_chain import GraphChain
 from mvoformer.runtime.model_dir import ModelSpec
 from mvoformer.runtime.providers import resolve_providers, session_options
 
@@ -26,25 +28,22 @@ TOP = 10
 
 def _feeds(spec: ModelSpec, images: tuple[np.ndarray, np.ndarray], layer: np.ndarray,
            sessions: dict[Graph, ort.InferenceSession]) -> dict[Graph, dict[str, np.ndarray]]:
-    """Every graph's inputs for the pair (image1, image2), chained as the runtime chains them."""
+    """Every graph's inputs for the pair (image1, image2), as the runtime's chain feeds them (the per-frame
+    graphs' are those of image2)."""
     feeds: dict[Graph, dict[str, np.ndarray]] = {}
-    features = tokens = None
-    if Graph.FLOW_FEATURES in sessions:
-        feeds[Graph.FLOW_FEATURES] = {"image": images[1]}
-        features = [sessions[Graph.FLOW_FEATURES].run(None, {"image": im})[0] for im in images]
-    if Graph.DINO in sessions:
-        feeds[Graph.DINO] = {"image": images[1]}
-        tokens = [sessions[Graph.DINO].run(None, {"image": im})[0] for im in images]
+
+    def run(graph: Graph, inputs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        feeds[graph] = inputs
+        outputs = sessions[graph].run(None, inputs)
+        return dict(zip((o.name for o in sessions[graph].get_outputs()), outputs))
+
+    chain = GraphChain(sessions, spec.configuration, run)
+    first, second = chain.encode(images[0]), chain.encode(images[1])
     if Graph.FLOW in sessions:
-        feeds[Graph.FLOW] = {"image1": images[0], "image2": images[1], "features1": features[0],
-                             "features2": features[1]}
-        flow = sessions[Graph.FLOW].run(None, feeds[Graph.FLOW])[0]
-    else:  # DIS models: any flow of the right shape costs the decoder the same
+        flow = chain.flow(first, second)
+    else:  # DIS models: any flow of the right shape costs the pose network the same
         flow = np.zeros((1, 2, *images[0].shape[-2:]), np.float32)
-    decoder = {"flow": flow, "intrinsics": layer}
-    if spec.configuration is Configuration.FULL:
-        decoder.update(tokens_prev=tokens[0], tokens=tokens[1])
-    feeds[Graph.DECODER] = decoder
+    chain.pose(first, second, flow, layer)
     return feeds
 
 

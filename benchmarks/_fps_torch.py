@@ -7,13 +7,13 @@ one batch, then the pose network; every bilinear sampler is ``F.grid_sample`` (c
 deformable attention in plain torch, token warp). Frames are preprocessed with the runtime's
 ``Preprocessor``, once per frame, as the ORT side does.
 
-Stage times come from forward hooks on the models' submodules and from timing wrappers put around the
-module-level functions that ``sea_raft/raft.py`` calls (``correlation_pyramid``, ``lookup``,
-``convex_upsample``) for the duration of a step: the models' code is not changed.
+Stage times come from forward hooks on the models' submodules and from Sea-RAFT's own ``stage_timer``
+switch (the correlation pyramid, every lookup, every convex upsampling), set on this side's copy of the
+model: nothing outside it changes.
 
-Run as a script it is the torch memory probe (a child process):
+Run as a module it is the torch memory probe (a child process):
 
-    python benchmarks/_fps_torch.py SOURCES.json FRAMES.npz --threads 2 --height 480 --width 640
+    python -m benchmarks._fps_torch SOURCES.json FRAMES.npz --threads 2 --height 480 --width 640
 """
 
 from __future__ import annotations
@@ -30,28 +30,22 @@ import torch
 
 from mvoformer.models.pipeline import with_sampler
 from mvoformer.models.sampling import Sampler
-from mvoformer.models.sea_raft import raft as raft_module
+from mvoformer.runtime.camera import Intrinsics
 from mvoformer.runtime.dis_flow import DISFlow, grey_u8
-from mvoformer.runtime.preprocess import Intrinsics, Preprocessor
+from mvoformer.runtime.preprocess import Preprocessor
 
-try:
-    from benchmarks._fps_frames import Clip, load_saved
-    from benchmarks._fps_models import Sources, load_torch_models
-    from benchmarks._fps_ort import Step, peak_rss_mb
-except ModuleNotFoundError:  # run as a script: benchmarks/ is sys.path[0]
-    from _fps_frames import Clip, load_saved
-    from _fps_models import Sources, load_torch_models
-    from _fps_ort import Step, peak_rss_mb
+from benchmarks._fps_frames import Clip, load_saved
+from benchmarks._fps_models import Sources, load_torch_models
+from benchmarks._fps_ort import Step, peak_rss_mb
 
-# Sea-RAFT stage of each hooked submodule / wrapped function (see the module docstring).
+# Sea-RAFT stage of each hooked submodule (its stage_timer names "corr" and "upsample" itself).
 SEA_RAFT_MODULES = {"fnet": "fnet", "cnet": "cnet", "init_conv": "cnet", "update_block": "updates",
                     "flow_head": "updates", "upsample_weight": "upsample"}
-SEA_RAFT_FUNCTIONS = {"correlation_pyramid": "corr", "lookup": "corr", "convex_upsample": "upsample"}
-DECODER_MODULES = ("resnet", "encoder", "decoder", "head")
+POSE_NETWORK_MODULES = ("resnet", "encoder", "decoder", "head")
 
 
 class StageClock:
-    """Seconds per stage name, accumulated by context, hooks and wrappers (stages must not nest)."""
+    """Seconds per stage name, accumulated by context and hooks (stages must not nest)."""
 
     def __init__(self) -> None:
         self.seconds: dict[str, float] = defaultdict(float)
@@ -75,13 +69,6 @@ class StageClock:
         module.register_forward_pre_hook(start)
         module.register_forward_hook(stop)
 
-    def wrap(self, fn, name: str):
-        def timed(*args, **kwargs):
-            with self.stage(name):
-                return fn(*args, **kwargs)
-
-        return timed
-
     def take(self) -> dict[str, float]:
         out, self.seconds = dict(self.seconds), defaultdict(float)
         return out
@@ -103,20 +90,10 @@ class OfficialTorch:
         if self.sea_raft is not None:
             for attr, stage in SEA_RAFT_MODULES.items():
                 self.clock.hook(getattr(self.sea_raft, attr), f"sea_raft.{stage}")
-        for attr in DECODER_MODULES:
+            self.sea_raft.stage_timer = lambda stage: self.clock.stage(f"sea_raft.{stage}")
+        for attr in POSE_NETWORK_MODULES:
             self.clock.hook(getattr(self.decoder, attr), f"decoder.{attr}")
         self._prev: tuple[np.ndarray, torch.Tensor] | None = None
-
-    @contextmanager
-    def _timed_functions(self):
-        originals = {name: getattr(raft_module, name) for name in SEA_RAFT_FUNCTIONS}
-        try:
-            for name, stage in SEA_RAFT_FUNCTIONS.items():
-                setattr(raft_module, name, self.clock.wrap(originals[name], f"sea_raft.{stage}"))
-            yield
-        finally:
-            for name, fn in originals.items():
-                setattr(raft_module, name, fn)
 
     @torch.no_grad()
     def step(self, frame: np.ndarray) -> Step:
@@ -130,8 +107,7 @@ class OfficialTorch:
         prev, self._prev = self._prev, (image_np, image)
         motion = None
         if prev is not None:
-            with self._timed_functions():
-                motion = self._pair(prev, (image_np, image))
+            motion = self._pair(prev, (image_np, image))
         seconds = time.perf_counter() - t0
         stages = self.clock.take()
         for part in ("sea_raft", "decoder"):

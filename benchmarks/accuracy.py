@@ -10,9 +10,9 @@ error per frame (RPE, 1 frame), mean estimated translation and rotation per fram
 (``_accuracy_report``). The markdown table is printed; the JSON record (provenance, model dir and its
 sha256s, every sequence's scores and reasons, run times) goes to benchmarks/results/accuracy_<date>.json.
 
-    python benchmarks/accuracy.py                                     # the bundled default model
-    python benchmarks/accuracy.py --model DIR --markdown table.md
-    python benchmarks/accuracy.py --model DIR --skip-shared --synthetic-sequences 1 --synthetic-frames 8
+    python -m benchmarks.accuracy                                     # the bundled default model
+    python -m benchmarks.accuracy --model DIR --markdown table.md
+    python -m benchmarks.accuracy --model DIR --skip-shared --synthetic-sequences 1 --synthetic-frames 8
 """
 
 from __future__ import annotations
@@ -28,23 +28,16 @@ from typing import Optional
 import cv2
 import typer
 
-from mvoformer.cli._errors import one_line_errors
 from mvoformer.runtime.contract import MANIFEST_NAME
+from mvoformer.runtime.errors import one_line_errors
 from mvoformer.runtime.model_dir import ModelError, ModelSpec, load_model_dir, sha256_file
 
-try:  # imported as benchmarks.accuracy (tests)
-    from benchmarks import _accuracy_report as report
-    from benchmarks._accuracy_methods import METHODS, METRICS, run_and_score
-    from benchmarks._accuracy_sequences import (SHARED_CLIPS, SYNTHETIC_SEED, EvalSequence, gt_motion, load_shared,
-                                                synthetic_set)
-    from benchmarks._common import ROOT, provenance
-    from benchmarks.classical import parse_size
-except ModuleNotFoundError:  # run as a script: benchmarks/ is sys.path[0]
-    import _accuracy_report as report
-    from _accuracy_methods import METHODS, METRICS, run_and_score
-    from _accuracy_sequences import SHARED_CLIPS, SYNTHETIC_SEED, EvalSequence, gt_motion, load_shared, synthetic_set
-    from _common import ROOT, provenance
-    from classical import parse_size
+from benchmarks import _accuracy_report as report
+from benchmarks._accuracy_methods import METHODS, METRICS, run_and_score
+from benchmarks._accuracy_sequences import (SHARED_CLIPS, SYNTHETIC_SEED, EvalSequence, gt_motion, load_shared,
+                                            synthetic_set)
+from benchmarks._common import ROOT, provenance
+from benchmarks.classical import parse_size
 
 RESULTS = ROOT / "benchmarks" / "results"
 SHARED_DATA = ROOT.parent / "shared" / "data"
@@ -155,13 +148,13 @@ def run_accuracy(opts: AccuracyOptions) -> dict:
     rec["model"] = model_record(spec, opts.model is None)
     rec["protocol"] = {
         "methods": {"network": "runtime.Odometry, scale network (translation as predicted)",
-                    "classical": "benchmarks/classical.py ClassicalVO at the model's input size, unit steps"},
+                    "classical": "runtime.Odometry with ClassicalMotion at the model's input size, unit steps"},
         "ate_sim3_m": "ATE RMSE after Umeyama Sim(3) alignment",
         "ate_gt_scale_m": "ATE RMSE, every estimated step rescaled to the GT step first (TartanVO), Sim(3)",
         "rpe_rot_deg": "mean RPE rotation, delta 1 frame, no alignment",
         "mean_translation": "mean |t| of the raw estimated motions per frame (network scale)",
         "mean_rotation_deg": "mean rotation angle of the raw estimated motions per frame",
-        "fps": "frames / seconds inside track() (decoding, rendering and model loading excluded)",
+        "fps": "frames / seconds of the tracking loop (decoding, rendering and model loading excluded)",
         "t_max_diff": opts.t_max_diff,
         "synthetic": {"seeds": [opts.synthetic_seed + i for i in range(opts.synthetic_sequences)],
                       "training_seeds": "2026 * 100003 + i, i < 80 (python -m mvoformer.models.synthetic --seed 2026)"},

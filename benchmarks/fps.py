@@ -16,9 +16,9 @@ Without ``--model``, random-weight checkpoints in the official layouts (MVOForme
 ViT-S+/16 inside, Sea-RAFT ``--sea-raft-variant``) are written and exported once into a cache
 (``_fps_models``); with ``--model DIR`` the torch side needs the checkpoints DIR was exported from.
 
-    python benchmarks/fps.py                                   # random weights, 480x640, KITTI clip
-    python benchmarks/fps.py --model models/mvoformer --mvoformer MVOFormer.pth --sea-raft S.pth
-    python benchmarks/fps.py --tiny --pairs 3 --warmup 1 --json /tmp/fps.json   # a smoke run
+    python -m benchmarks.fps                                   # random weights, 480x640, KITTI clip
+    python -m benchmarks.fps --model models/mvoformer --mvoformer MVOFormer.pth --sea-raft S.pth
+    python -m benchmarks.fps --tiny --pairs 3 --warmup 1 --json /tmp/fps.json   # a smoke run
 """
 
 from __future__ import annotations
@@ -36,21 +36,17 @@ from typing import Optional
 import numpy as np
 import typer
 
-from mvoformer.cli._errors import one_line_errors
+from mvoformer.runtime.camera import Intrinsics
+from mvoformer.runtime.errors import one_line_errors
 from mvoformer.runtime.model_dir import load_model_dir
+from mvoformer.runtime.preprocess import Preprocessor
 
-try:  # imported as benchmarks.fps (tests)
-    from benchmarks import _fps_frames as frames_mod
-    from benchmarks import _fps_models as models_mod
-    from benchmarks import _fps_report as report
-    from benchmarks._common import ROOT, git_commit, provenance
-    from benchmarks._fps_ort import OrtSide, peak_rss_mb
-except ModuleNotFoundError:  # run as a script: benchmarks/ is sys.path[0]
-    import _fps_frames as frames_mod
-    import _fps_models as models_mod
-    import _fps_report as report
-    from _common import ROOT, git_commit, provenance
-    from _fps_ort import OrtSide, peak_rss_mb
+from benchmarks import _fps_frames as frames_mod
+from benchmarks import _fps_models as models_mod
+from benchmarks import _fps_report as report
+from benchmarks._common import ROOT, git_commit, provenance
+from benchmarks._fps_ort import OrtSide, peak_rss_mb
+from benchmarks._fps_profile import profile_graphs
 
 RESULTS = ROOT / "benchmarks" / "results"
 TARGET_SPEEDUP = 1.5  # issue 6: ORT >= 1.5x faster per frame than the official-style torch pipeline
@@ -187,10 +183,7 @@ def measure(ort_side, torch_side, frames, warmup: int, pairs: int, block: int):
 
 def _torch_side(sources, clip, input_size, threads):
     """The official-style torch pipeline from the checkpoint files, and its parameter counts."""
-    try:
-        from benchmarks._fps_torch import OfficialTorch
-    except ModuleNotFoundError:
-        from _fps_torch import OfficialTorch
+    from benchmarks._fps_torch import OfficialTorch  # torch: imported only when the torch side runs
 
     log("loading the torch models from the checkpoints")
     models = models_mod.load_torch_models(sources)
@@ -201,9 +194,7 @@ def _torch_side(sources, clip, input_size, threads):
 
 def _check_same_input(ort_side, torch_side, frame) -> None:
     """Both sides' preprocessing of a frame must give the same array (they share the Preprocessor class)."""
-    from mvoformer.runtime.preprocess import Intrinsics, Preprocessor
-
-    spec = ort_side.vo.spec
+    spec = ort_side.vo.motion.spec
     a = Preprocessor(frame.shape[:2], spec.input_size, Intrinsics(*torch_side.clip.intrinsics))
     b = Preprocessor(frame.shape[:2], spec.input_size, ort_side.vo.intrinsics, ort_side.vo.distortion,
                      ort_side.vo.resize)
@@ -270,21 +261,20 @@ def _probes(model_dir: Path, sources, clip, opts: FpsOptions, input_size) -> dic
     """Peak RSS of one side alone, each in a child process (see the module docstring)."""
     import subprocess
 
-    here = Path(__file__).resolve().parent
     out = {}
     with tempfile.TemporaryDirectory(prefix="mvoformer-fps-") as tmp:
         frames = Path(tmp) / "frames.npz"
         clip.save(frames, min(PROBE_PAIRS + 1, len(clip.frames)))
-        cmds = {"ort": [sys.executable, str(here / "_fps_ort.py"), str(model_dir), str(frames),
+        cmds = {"ort": [sys.executable, "-m", "benchmarks._fps_ort", str(model_dir), str(frames),
                         "--threads", str(opts.threads), "--device", opts.device]}
         if sources is not None:
             (Path(tmp) / "sources.json").write_text(json.dumps(sources.as_dict()))
-            cmds["torch"] = [sys.executable, str(here / "_fps_torch.py"), str(Path(tmp) / "sources.json"),
+            cmds["torch"] = [sys.executable, "-m", "benchmarks._fps_torch", str(Path(tmp) / "sources.json"),
                              str(frames), "--threads", str(opts.threads), "--height", str(input_size[0]),
                              "--width", str(input_size[1])]
         for side, cmd in cmds.items():
             log(f"memory probe: {side} alone in a child process")
-            done = subprocess.run(cmd, capture_output=True, text=True)
+            done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)  # ROOT holds benchmarks/
             if done.returncode != 0:
                 tail = (done.stderr.strip().splitlines() or ["(no output)"])[-1]
                 out[side] = {"error": tail}
@@ -294,13 +284,6 @@ def _probes(model_dir: Path, sources, clip, opts: FpsOptions, input_size) -> dic
 
 
 def _profile(spec, clip, opts: FpsOptions) -> dict:
-    from mvoformer.runtime.preprocess import Intrinsics, Preprocessor
-
-    try:
-        from benchmarks._fps_profile import profile_graphs
-    except ModuleNotFoundError:
-        from _fps_profile import profile_graphs
-
     log("ORT profiling (per node and operator type)")
     pre = Preprocessor(clip.frames[0].shape[:2], spec.input_size, Intrinsics(*clip.intrinsics))
     images = (pre(clip.frames[0], clip.bgr), pre(clip.frames[1], clip.bgr))

@@ -7,9 +7,16 @@ the official code does (training, and to reproduce the official cost).
 
 The iteration loop is a Python loop over a fixed count, so it unrolls under tracing; shape checks read
 static shapes only. Nothing here downloads weights: build, then ``load_state_dict`` (see checkpoint.py).
+
+``stage_timer`` is the one switch for profiling (benchmarks/_fps_torch.py): None by default; set to a
+callable ``stage name -> context manager``, it is entered around the correlation pyramid (``"corr"``),
+every lookup (``"corr"``) and every convex upsampling (``"upsample"``). It changes no number.
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
+from contextlib import AbstractContextManager, nullcontext
 
 import torch
 from torch import Tensor, nn
@@ -59,6 +66,7 @@ class SeaRAFT(nn.Module):
         self.flow_head = _head(d, 2 * d, 6, kernel=3)  # flow (2), mixture logits (2), log b (2)
         self.fnet = ResNetEncoder(self.config, input_dim=3)
         self.update_block = UpdateBlock(self.config)
+        self.stage_timer: Callable[[str], AbstractContextManager] | None = None  # see the module docstring
 
     # ---- public API -------------------------------------------------------------------------------
 
@@ -74,7 +82,7 @@ class SeaRAFT(nn.Module):
         """
         height, width = image1.shape[-2:]
         net, context, flow, info = self._initial_state(image1, image2, fmap1, fmap2)
-        pyramid = correlation_pyramid(fmap1, fmap2, self.config.corr_levels)
+        pyramid = self._pyramid(fmap1, fmap2)
         for _ in range(self.config.iterations):
             net, flow, info = self._step(net, context, pyramid, flow)
         flow_up, info_up = self._upsample(net, flow, info)
@@ -93,7 +101,7 @@ class SeaRAFT(nn.Module):
         height, width = image1.shape[-2:]
         fmap1, fmap2 = self.features(image1), self.features(image2)
         net, context, flow, info = self._initial_state(image1, image2, fmap1, fmap2)
-        pyramid = correlation_pyramid(fmap1, fmap2, self.config.corr_levels)
+        pyramid = self._pyramid(fmap1, fmap2)
         flows, infos = [], []
         for step in range(self.config.iterations + 1):
             if step > 0:
@@ -104,6 +112,13 @@ class SeaRAFT(nn.Module):
         return flows, infos
 
     # ---- parts ------------------------------------------------------------------------------------
+
+    def _stage(self, name: str) -> AbstractContextManager:
+        return nullcontext() if self.stage_timer is None else self.stage_timer(name)
+
+    def _pyramid(self, fmap1: Tensor, fmap2: Tensor) -> tuple[Tensor, ...]:
+        with self._stage("corr"):
+            return correlation_pyramid(fmap1, fmap2, self.config.corr_levels)
 
     @staticmethod
     def _prepare(image: Tensor) -> Tensor:
@@ -124,7 +139,8 @@ class SeaRAFT(nn.Module):
         # As the official code: no gradient through the sampling position (RAFT's detach).
         flow = flow.detach()
         coords = pixel_grid(*flow.shape[-2:], like=flow) + flow  # (B, 2, h, w) positions in frame 2
-        corr = lookup(pyramid, coords, self.config.radius, self.sampler)  # (B, corr_channels, h, w)
+        with self._stage("corr"):
+            corr = lookup(pyramid, coords, self.config.radius, self.sampler)  # (B, corr_channels, h, w)
         net = self.update_block(net, context, corr, flow)
         head = self.flow_head(net)
         return net, flow + head[:, :2], head[:, 2:]
@@ -132,7 +148,9 @@ class SeaRAFT(nn.Module):
     def _upsample(self, net: Tensor, flow: Tensor, info: Tensor) -> tuple[Tensor, Tensor]:
         """Convex upsampling of flow (pixels, so x8) and info with the mask predicted from ``net``."""
         mask = 0.25 * self.upsample_weight(net)  # (B, 576, h, w)
-        up = convex_upsample(torch.cat([FACTOR * flow, info], dim=1), mask)  # (B, 6, H', W')
+        stacked = torch.cat([FACTOR * flow, info], dim=1)  # (B, 6, h, w)
+        with self._stage("upsample"):
+            up = convex_upsample(stacked, mask)  # (B, 6, H', W')
         return up[:, :2], up[:, 2:]
 
     # ---- static shape checks (plain ints under tracing: no data-dependent branching) ---------------

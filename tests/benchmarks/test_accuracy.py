@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from mvoformer.export.testing import tiny_model_dir
+from tests.support.tiny_models import tiny_model_dir
 from mvoformer.runtime import geometry as G
 from mvoformer.runtime.model_dir import load_model_dir
 from mvoformer.runtime.trajectory import Trajectory

@@ -113,8 +113,8 @@ def test_a_model_dir_without_checkpoints_skips_torch_with_a_note(smoke, tmp_path
 
 
 def test_stage_timing_leaves_the_official_numbers_unchanged(smoke):
-    """The hooked, piecewise-timed official-style step gives TorchPipeline(official_style=True)'s motions,
-    and the timing wrappers are gone after a step."""
+    """The hooked, piecewise-timed official-style step gives TorchPipeline(official_style=True)'s motions;
+    the timing is the side's own copy's ``stage_timer``: the loaded model and Sea-RAFT's module are untouched."""
     record = json.loads(smoke[1].read_text())
     sources = fps_models.Sources(**{k: (Path(v) if v and k != "sea_raft_variant" else v)
                                     for k, v in record["model"]["torch_sources"].items()})
@@ -123,7 +123,8 @@ def test_stage_timing_leaves_the_official_numbers_unchanged(smoke):
     side = fps_torch.OfficialTorch(models, clip, (128, 160), threads=2)
     original_lookup = raft_module.lookup
     got = [side.step(f).motion for f in clip.frames][1:]
-    assert raft_module.lookup is original_lookup
+    assert raft_module.lookup is original_lookup and models.sea_raft.stage_timer is None
+    assert side.sea_raft.stage_timer is not None and side.clock.take() == {}  # every stage was taken per step
     images = [torch.from_numpy(side.preprocess(f, clip.bgr)) for f in clip.frames]
     expected = TorchPipeline(models.decoder, models.sea_raft, models.dino, official_style=True).motions(
         images, side.layer)

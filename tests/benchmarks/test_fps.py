@@ -1,5 +1,8 @@
 """benchmarks/fps.py: a smoke run on tiny random models (no timed assertions), the record's fields, the
-equality of the two sides' motions, and the torch side's stage timing leaving the numbers unchanged."""
+equality of the two sides' motions, and the torch side's stage timing leaving the numbers unchanged.
+
+The smoke run exports a tiny full model and runs both sides with their memory probes: minutes on a
+2-core CPU, so the tests that read it are marked slow."""
 
 from __future__ import annotations
 
@@ -39,12 +42,14 @@ def smoke(tmp_path_factory):
     return tmp, out, result.output
 
 
+@pytest.mark.slow
 def test_a_new_export_replaces_the_stale_one_of_the_same_model(smoke):
     entries = sorted(p.name for p in (smoke[0] / "cache").iterdir())
     assert "0.0.1-aaaa-bbbb-tiny-S-s0" not in entries and "0.0.1-aaaa-bbbb-full-S-s0" in entries
     assert len([e for e in entries if e.endswith("-tiny-S-s0")]) == 1
 
 
+@pytest.mark.slow
 def test_record_is_written_with_its_provenance(smoke):
     tmp, out, output = smoke
     record = json.loads(out.read_text())
@@ -66,6 +71,7 @@ def test_record_is_written_with_its_provenance(smoke):
     assert record["markdown"] in output  # the table is printed as well
 
 
+@pytest.mark.slow
 def test_both_sides_are_timed_and_compared_equal(smoke):
     record = json.loads(smoke[1].read_text())
     ort, tch = record["ort"], record["torch"]
@@ -83,6 +89,7 @@ def test_both_sides_are_timed_and_compared_equal(smoke):
     assert parity["scale"] > 0  # motions that are not all zero, so equality means something
 
 
+@pytest.mark.slow
 def test_memory_parameters_and_profile(smoke):
     record = json.loads(smoke[1].read_text())
     probes = record["memory"]["probes"]
@@ -99,6 +106,7 @@ def test_memory_parameters_and_profile(smoke):
         assert shares == sorted(shares, reverse=True) and 0 < sum(shares) <= 1 + 1e-9, graph
 
 
+@pytest.mark.slow
 def test_a_model_dir_without_checkpoints_skips_torch_with_a_note(smoke, tmp_path):
     tmp, out, _ = smoke
     model_dir = json.loads(out.read_text())["model"]["dir"]
@@ -112,6 +120,7 @@ def test_a_model_dir_without_checkpoints_skips_torch_with_a_note(smoke, tmp_path
     assert not record["model"]["random_weights"]
 
 
+@pytest.mark.slow
 def test_stage_timing_leaves_the_official_numbers_unchanged(smoke):
     """The hooked, piecewise-timed official-style step gives TorchPipeline(official_style=True)'s motions;
     the timing is the side's own copy's ``stage_timer``: the loaded model and Sea-RAFT's module are untouched."""

@@ -8,13 +8,13 @@ pytest.importorskip("torch")
 pytest.importorskip("onnx")
 pytest.importorskip("onnxscript")
 
-from mvoformer.export.testing import one_torch_thread, tiny_model_dir, tiny_models  # noqa: E402
+from tests.support.tiny_models import one_torch_thread, tiny_model_dir, tiny_models  # noqa: E402
 from mvoformer.runtime.contract import Configuration, FlowSource  # noqa: E402
 
 
 @pytest.fixture(autouse=True)
 def torch_threads():
-    """Tiny models on one torch thread (see export.testing.one_torch_thread); full-size tests override this."""
+    """Tiny models on one torch thread (see tests/support/tiny_models.py); full-size tests override this."""
     with one_torch_thread():
         yield
 

@@ -11,7 +11,7 @@ import onnx
 from mvoformer.export.manifest import facts_from_metadata
 from mvoformer.export.onnx_io import FORBIDDEN_OPS, read_metadata
 from mvoformer.export.registry import TOLERANCES, graph_specs, make_examples
-from mvoformer.export.testing import TINY_SIZE, model_dir_parity
+from tests.support.tiny_models import TINY_SIZE, model_dir_parity
 from mvoformer.runtime.contract import MANIFEST_NAME, OPSET, Configuration, graph_inputs, graph_outputs
 from mvoformer.runtime.model_dir import load_model_dir, sha256_file
 from mvoformer.runtime.providers import create_session

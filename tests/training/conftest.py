@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from mvoformer.models.training.reproducibility import torch_globals_kept
-from mvoformer.models.training.toy import write_toy_dataset
+from tests.support.toy_dataset import write_toy_dataset
 
 
 @pytest.fixture

@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 
 from mvoformer.cli.train import app
-from mvoformer.models.training.reproducibility import torch_globals_kept
-from mvoformer.models.training.toy import write_toy_dataset
+from tests.support.toy_dataset import write_toy_dataset
 
 RECIPE = """
 name = "cli"
@@ -26,12 +25,6 @@ warmup_epochs = 0
 threads = 1
 device = "cpu"
 """
-
-
-@pytest.fixture(autouse=True)
-def restore_torch_globals():
-    with torch_globals_kept():
-        yield
 
 
 @pytest.fixture

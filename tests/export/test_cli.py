@@ -10,31 +10,20 @@ import sys
 
 import numpy as np
 import pytest
+import torch
 
-pytest.importorskip("torch")
-pytest.importorskip("onnxscript")
+from mvoformer.cli.export import DISPreset, SeaRAFTVariant, app
+from mvoformer.export.registry import example_intrinsics, textured_frames
+from mvoformer.models.dinov3 import VITS16PLUS, random_state_dict
+from mvoformer.models.sea_raft import SeaRAFTConfig, Variant, random_official_state_dict
+from mvoformer.runtime.contract import MANIFEST_NAME, Configuration, FlowSource
+from mvoformer.runtime.dis_flow import PRESETS
+from mvoformer.runtime.model_dir import load_model_dir, sha256_file
+from mvoformer.runtime.odometry import Odometry
 
-import torch  # noqa: E402
-
-from mvoformer.cli.export import DISPreset, SeaRAFTVariant, app  # noqa: E402
-from mvoformer.export.registry import example_intrinsics, textured_frames  # noqa: E402
-from mvoformer.export.testing import (TINY_SIZE, one_torch_thread, tiny_model_dir,  # noqa: E402
-                                      write_tiny_checkpoints)
-from mvoformer.models.dinov3 import VITS16PLUS, random_state_dict  # noqa: E402
-from mvoformer.models.sea_raft import SeaRAFTConfig, Variant, random_official_state_dict  # noqa: E402
-from mvoformer.runtime.contract import MANIFEST_NAME, Configuration, FlowSource  # noqa: E402
-from mvoformer.runtime.dis_flow import PRESETS  # noqa: E402
-from mvoformer.runtime.model_dir import load_model_dir, sha256_file  # noqa: E402
-from mvoformer.runtime.odometry import Odometry  # noqa: E402
+from tests.support.tiny_models import TINY_SIZE, tiny_model_dir, write_tiny_checkpoints
 
 SIZE = ["--height", str(TINY_SIZE[0]), "--width", str(TINY_SIZE[1])]
-
-
-@pytest.fixture(autouse=True)
-def torch_threads():
-    """Tiny models on one torch thread (see export.testing.one_torch_thread)."""
-    with one_torch_thread():
-        yield
 
 
 @pytest.fixture
@@ -78,7 +67,7 @@ def test_cli_exports_a_model_directory_that_the_runtime_runs(tmp_path, run):
     h, w = TINY_SIZE
     frames = textured_frames(3, h, w)
     vo = Odometry(out, intrinsics=example_intrinsics(h, w).as_tuple(), device="cpu", threads=2, bgr=False)
-    motions = [vo.track(f.permute(1, 2, 0).numpy().astype(np.uint8)).motion for f in frames][1:]
+    motions = [vo.track(f.permute(1, 2, 0).numpy().astype(np.uint8))[0].motion for f in frames][1:]
     assert np.isfinite(motions).all() and np.abs(motions).max() > 1e-3
 
     # Now the directory holds a model: refused without --force (what --force replaces: test_onnx_io).

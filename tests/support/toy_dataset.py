@@ -1,4 +1,4 @@
-"""A toy training set in the official layout, made in milliseconds: for tests and for smoke-testing a recipe.
+"""A toy training set in the official layout, made in milliseconds: test scaffolding.
 
 Not a model of anything: textured frames that slide sideways, a camera that moves forward with random
 sideways steps and small turns, and the flow that this motion gives for a wall facing the camera 5 m
@@ -14,8 +14,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from mvoformer.models.synthetic.camera import Intrinsics
+from mvoformer.models.synthetic.camera import PinholeCamera
 from mvoformer.models.synthetic.flow import flow_from_depth
+from mvoformer.runtime.camera import Intrinsics
 from mvoformer.runtime.geometry import compose_motions, ned_to_camera, poses_to_tum
 
 WALL_DEPTH = 5.0
@@ -43,7 +44,7 @@ def write_toy_dataset(root: str | Path, sequences: int = 2, frames: int = 6, siz
         cam = ned_to_camera(poses)  # camera convention, camera-to-world
         wall = np.full(size, WALL_DEPTH)  # (H, W) z-depth of a wall facing the camera
         for j in range(frames - 1):
-            flow = flow_from_depth(wall, Intrinsics(*k, w, h), np.linalg.inv(cam[j + 1]) @ cam[j])
+            flow = flow_from_depth(wall, PinholeCamera(Intrinsics(*k), w, h), np.linalg.inv(cam[j + 1]) @ cam[j])
             np.save(flow_path / f"{j:06d}.npy", flow.astype(np.float32))
         np.savetxt(root / f"{split}_pose" / f"{name}.txt", poses_to_tum(poses), fmt="%.9f",
                    header="toy poses, NED camera frame; tx ty tz qx qy qz qw")

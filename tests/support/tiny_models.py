@@ -1,4 +1,4 @@
-"""Tiny random-weight checkpoints and model directories for tests (this package's and the runtime's).
+"""Tiny random-weight checkpoints and model directories: test scaffolding (also the fps benchmark's --tiny run).
 
 >>> model_dir = tiny_model_dir(tmp_path, Configuration.FULL, FlowSource.SEA_RAFT)   # a real mvo-export output
 >>> models = tiny_models(Configuration.FULL, FlowSource.SEA_RAFT)   # the torch models it was exported from

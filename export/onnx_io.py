@@ -1,6 +1,6 @@
 """torch module -> one checked, self-contained ONNX file at opset ``contract.OPSET`` (18).
 
-Steps, each for a reason (spec/export.md):
+Steps, each for a reason (docs/export.md):
 1. ``torch.onnx.export(dynamo=True)`` with the opset pinned, ``external_data=False`` (one file per graph,
    all far below protobuf's 2 GiB) and ``optimize=False``: the default optimiser's pattern rewriter took
    half the export time and only pre-fuses what ORT fuses at session creation.

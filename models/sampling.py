@@ -3,7 +3,7 @@
 ``Sampler.GRID`` is PyTorch's ``F.grid_sample`` (fast to train with). ``Sampler.GATHER`` computes the
 same four-tap interpolation from flat index gathers only, so that the exported graphs contain no
 GridSample: TensorRT miscompiles it inside deformable decoders, the WebGPU EP computes it wrong and
-several NPUs lack it (spec/export.md). Written by hand because no library offers a gather-only sampler
+several NPUs lack it (docs/export.md). Written by hand because no library offers a gather-only sampler
 that reproduces grid_sample bit for bit; the tap weights use grid_sample's own formulas so the two agree
 to float rounding.
 

@@ -57,7 +57,7 @@ class RopeEmbedding(nn.Module):
             coords = self._augment(coords)
         angles = 2 * math.pi * coords[:, :, None] / self.periods[None, None, :]  # (h*w, 2, D/4)
         angles = angles.flatten(1, 2)  # (h*w, D/2): row angles, then column angles
-        # cat, not tile: the TorchScript exporter turns tile into an If node (spec/export.md).
+        # cat, not tile: the TorchScript exporter turns tile into an If node (docs/export.md).
         angles = torch.cat((angles, angles), dim=-1)  # (h*w, D)
         return torch.sin(angles), torch.cos(angles)
 

@@ -3,7 +3,7 @@
 `Sampler.GRID` samples each level with `F.grid_sample` (bilinear, zeros, align_corners=False), the
 Deformable-DETR reference core and the semantics of its CUDA kernel. `Sampler.GATHER` computes the
 same taps for all levels at once and reads them with one flat gather, so the exported graph holds no
-GridSample (spec/export.md: TensorRT, WebGPU and NPUs mishandle it). Both give the same numbers to
+GridSample (docs/export.md: accelerators mishandle it). Both give the same numbers to
 float rounding. Spatial shapes are static Python ints: the graph is valid at its traced size.
 """
 

@@ -29,7 +29,8 @@ def test_base_dependencies_exclude_torch():
 
 
 def test_runtime_imports_without_torch():
-    """Import every runtime module and the mvo-run / mvo-eval CLIs with torch made unimportable."""
+    """Import every runtime module (each of the run use case and the motion sources named) and the mvo-run /
+    mvo-eval CLIs with torch made unimportable."""
     code = """
 import importlib, pkgutil, sys
 class Block:
@@ -42,6 +43,10 @@ mods = [m.name for m in pkgutil.walk_packages(rt.__path__, 'mvoformer.runtime.')
 for name in mods + ['mvoformer.cli.run', 'mvoformer.cli.eval']:
     importlib.import_module(name)
 assert len(mods) > 20, mods
+new = {'camera', 'errors', 'version', 'graph_chain', 'stage', 'odometry', 'motion', 'motion.network',
+       'motion.classical', 'motion.two_view', 'run', 'run.options', 'run.plan', 'run.inputs', 'run.outputs',
+       'run.loop', 'run.report', 'run.evaluate'}
+assert {'mvoformer.runtime.' + m for m in new} <= set(mods), sorted(mods)
 print(len(mods))
 """
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)

@@ -11,6 +11,7 @@ face on the negative side of that box axis, 1 for the positive side).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -200,6 +201,15 @@ class _Builder:
         self.moving_mats.append(self.box_materials(half, texel_range))
         return True
 
+    def add_movers(self, target: int, tries: int, attempt: Callable[[int], bool]) -> None:
+        """Call ``attempt(boxes added so far)``, which tries to add one moving box and says whether it did,
+        until ``target`` boxes are in or ``tries`` attempts are spent."""
+        added = 0
+        for _ in range(tries):
+            if added >= target:
+                break
+            added += attempt(added)
+
     def ground_box(self, xz: np.ndarray, yaw: float, half: np.ndarray, margin: float, lift: float = 0.0,
                    texel_range: tuple[float, float] = (0.3, 1.0)) -> bool:
         """A box standing on the ground (or raised by ``lift`` metres) at ground point xz."""
@@ -234,6 +244,21 @@ class _Builder:
         )
 
 
+def _boxes_beside(b: _Builder, road: _Road, count: int, s_range: tuple[float, float],
+                  lateral_range: tuple[float, float], half_range: tuple[list[float], list[float]], margin: float,
+                  texel_range: tuple[float, float], both_sides: bool = True) -> None:
+    """``count`` static boxes beside the road: each at a random arc length in ``s_range``, a random distance
+    in ``lateral_range`` to a random side (signed across the road with ``both_sides=False``), random
+    half-sizes in ``half_range`` and a random yaw."""
+    rng = b.rng
+    for _ in range(count):
+        p, h = road.at(rng.uniform(*s_range))
+        side = rng.choice([-1.0, 1.0]) if both_sides else 1.0
+        xz = p[0] + side * rng.uniform(*lateral_range) * right_of(h)[0]
+        half = rng.uniform(*half_range)
+        b.ground_box(xz[[0, 2]], rng.uniform(-np.pi, np.pi), half, margin, texel_range=texel_range)
+
+
 def _driving_scene(b: _Builder, n: int) -> np.ndarray:
     rng = b.rng
     road = _Road(b.cams, back=40.0, ahead=160.0)
@@ -262,17 +287,12 @@ def _driving_scene(b: _Builder, n: int) -> np.ndarray:
                          texel_range=(0.1, 0.4))
         s += rng.uniform(15.0, 40.0)
     # Far skyline: big boxes tens to hundreds of metres away, for small parallax.
-    for _ in range(int(rng.integers(10, 26))):
-        p, h = road.at(rng.uniform(-100.0, road.length + 400.0))
-        xz = p[0] + rng.choice([-1.0, 1.0]) * rng.uniform(40.0, 300.0) * right_of(h)[0]
-        half = rng.uniform([5.0, 5.0, 5.0], [40.0, 40.0, 40.0])
-        b.ground_box(xz[[0, 2]], rng.uniform(-np.pi, np.pi), half, margin, texel_range=(0.05, 0.3))
+    _boxes_beside(b, road, int(rng.integers(10, 26)), (-100.0, road.length + 400.0), (40.0, 300.0),
+                  ([5.0, 5.0, 5.0], [40.0, 40.0, 40.0]), margin, (0.05, 0.3))
     # Cars following the road, same direction or oncoming, one of them ahead at the start.
     frames = np.arange(n)
-    added, tries = 0, 0
-    target = int(rng.integers(2, 5))
-    while added < target and tries < 40:
-        tries += 1
+
+    def car(added: int) -> bool:
         oncoming = added > 0 and rng.random() < 0.4
         gap = rng.uniform(8.0, 25.0) if not oncoming else rng.uniform(30.0, 120.0)
         speed = -rng.uniform(0.4, 1.5) if oncoming else rng.uniform(0.4, 1.6)
@@ -282,7 +302,9 @@ def _driving_scene(b: _Builder, n: int) -> np.ndarray:
         half = rng.uniform([0.8, 0.6, 1.8], [1.0, 0.9, 2.4])
         pos = p + lateral * right_of(h)
         pos[:, 1] = -half[1]
-        added += b.add_moving(pos, yaw_matrix(h + (np.pi if oncoming else 0.0)), half, 1.0, (0.5, 1.5))
+        return b.add_moving(pos, yaw_matrix(h + (np.pi if oncoming else 0.0)), half, 1.0, (0.5, 1.5))
+
+    b.add_movers(int(rng.integers(2, 5)), 40, car)
     # A box crossing the road ahead, spinning slowly.
     t0 = int(rng.integers(0, max(1, n // 2)))
     p, h = road.at(road.camera_s[t0] + rng.uniform(10.0, 30.0))
@@ -331,10 +353,8 @@ def _handheld_scene(b: _Builder, n: int) -> np.ndarray:
         b.ground_box(xz[[0, 2]], rng.uniform(-np.pi, np.pi), half, margin, texel_range=(0.1, 0.4))
     # Floating boxes wandering in front of the camera.
     frames = np.arange(n)
-    added, tries = 0, 0
-    target = int(rng.integers(1, 4))
-    while added < target and tries < 40:
-        tries += 1
+
+    def floater(added: int) -> bool:
         forward = b.forward[0]
         start = b.cams[0] + forward * rng.uniform(2.0, 5.0) + rng.uniform(-1.0, 1.0, size=3) * [1, 0.4, 1]
         wander = np.stack([rng.uniform(0.2, 0.8) * smooth_signal(rng, n, (100.0, 400.0)) for _ in range(3)], 1)
@@ -345,7 +365,9 @@ def _handheld_scene(b: _Builder, n: int) -> np.ndarray:
         half = rng.uniform(0.1, 0.35, size=3)
         pos = start[None] + wander - wander[0]
         pos[:, 1] = np.minimum(pos[:, 1], -np.linalg.norm(half))  # stay above the floor
-        added += b.add_moving(pos, rot, half, 0.3, (0.5, 2.0))
+        return b.add_moving(pos, rot, half, 0.3, (0.5, 2.0))
+
+    b.add_movers(int(rng.integers(1, 4)), 40, floater)
     ground_kind = _pick(rng, (TextureKind.NOISE, TextureKind.CHECKER, TextureKind.BLOBS, TextureKind.BRICKS))
     return b.material(rng.uniform(0.005, 0.02), b.add_texture(ground_kind), tint=0.1)
 
@@ -356,26 +378,20 @@ def _aerial_scene(b: _Builder, n: int) -> np.ndarray:
     ceiling = float(-b.cams[:, 1].min()) - 12.0  # buildings stay this far below the lowest flight height
     margin = 8.0
     # About one building per 50 m x 50 m of a 320 m wide band along the flight path, leaving streets.
-    for _ in range(int(np.clip(0.12 * road.length, 30, 300))):
-        p, h = road.at(rng.uniform(0.0, road.length))
-        xz = p[0] + rng.uniform(-160.0, 160.0) * right_of(h)[0]
-        half = rng.uniform([4.0, 2.0, 4.0], [20.0, max(2.5, min(25.0, ceiling / 2)), 20.0])
-        b.ground_box(xz[[0, 2]], rng.uniform(-np.pi, np.pi), half, margin, texel_range=(0.1, 0.5))
-    for _ in range(int(rng.integers(4, 9))):
-        p, h = road.at(rng.uniform(0.0, road.length))
-        xz = p[0] + rng.choice([-1.0, 1.0]) * rng.uniform(600.0, 1500.0) * right_of(h)[0]
-        half = rng.uniform([100.0, 50.0, 100.0], [400.0, 300.0, 400.0])
-        b.ground_box(xz[[0, 2]], rng.uniform(-np.pi, np.pi), half, margin, texel_range=(0.05, 0.2))
+    _boxes_beside(b, road, int(np.clip(0.12 * road.length, 30, 300)), (0.0, road.length), (-160.0, 160.0),
+                  ([4.0, 2.0, 4.0], [20.0, max(2.5, min(25.0, ceiling / 2)), 20.0]), margin, (0.1, 0.5),
+                  both_sides=False)
+    # Huge boxes 0.6 to 1.5 km away: a horizon with almost no parallax.
+    _boxes_beside(b, road, int(rng.integers(4, 9)), (0.0, road.length), (600.0, 1500.0),
+                  ([100.0, 50.0, 100.0], [400.0, 300.0, 400.0]), margin, (0.05, 0.2))
     # Vehicles on the ground in view, driving and turning.
     frames = np.arange(n)
-    added, tries = 0, 0
-    target = int(rng.integers(3, 7))
-    while added < target and tries < 60:
-        tries += 1
+
+    def vehicle(added: int) -> bool:
         t0 = 0 if added == 0 else int(rng.integers(0, max(1, n // 2)))
         spot = _view_ground_point(b, t0)
         if spot is None:
-            continue
+            return False
         start = spot + rng.uniform(-15.0, 15.0, size=3) * [1, 0, 1]
         heading = rng.uniform(-np.pi, np.pi) + np.deg2rad(rng.uniform(-1.0, 1.0)) * (frames - t0)
         speed = rng.uniform(0.3, 2.0)
@@ -386,8 +402,10 @@ def _aerial_scene(b: _Builder, n: int) -> np.ndarray:
         # On a street: clear of buildings for 50 frames either side of the frame it was placed in view.
         window = pos[max(0, t0 - 50):t0 + 51:5]
         if b.hits_static(window, float(np.linalg.norm(half[[0, 2]]))):
-            continue
-        added += b.add_moving(pos, yaw_matrix(heading), half, margin, (0.5, 1.5))
+            return False
+        return b.add_moving(pos, yaw_matrix(heading), half, margin, (0.5, 1.5))
+
+    b.add_movers(int(rng.integers(3, 7)), 60, vehicle)
     ground_kind = _pick(rng, (TextureKind.NOISE, TextureKind.BLOBS, TextureKind.CHECKER, TextureKind.STRIPES))
     return b.material(rng.uniform(0.1, 0.4), b.add_texture(ground_kind), tint=0.1)
 

@@ -5,7 +5,7 @@ synthetic 60 x 240x320 BGR), so that both methods get the very same arrays and t
 is outside their timings.
 
 Intrinsics: the real datasets give OpenCV's convention (pixel centres at integers); both methods take
-them as ``mvo-run`` and ``benchmarks/classical.py`` do. The synthetic generator's convention is the
+them as ``mvo-run`` and ``python -m benchmarks.classical`` do. The synthetic generator's convention is the
 network's (pixel (u, v) looks along ((u + 0.5 - cx) / fx, ...), as the intrinsics layer and training
 read it), so the network gets its intrinsics as written and the OpenCV-based baseline gets cx - 0.5, cy - 0.5.
 

@@ -24,7 +24,7 @@ from mvoformer.runtime.version import package_version
 from benchmarks._common import ROOT, git_commit
 
 FULL_SIZE = (480, 640)
-SOURCE_DIRS = ("export", "models", "runtime")  # what a graph (and its checks) is built from
+SOURCE_DIRS = ("export", "models", "runtime", "tests/support")  # what a graph (and its checks) is built from
 
 
 class ModelsError(ValueError):

@@ -13,7 +13,7 @@ ORT_LABELS = {
     "flow": "flow graph (cnet, corr, updates, 1 upsampling)",
     "dis_flow": "DIS flow (OpenCV)",
     "dino": "dino graph (1 frame)",
-    "decoder": "decoder graph",
+    "decoder": "pose network graph (decoder.onnx)",
     "overhead": "runtime overhead (chain, copies)",
 }
 TORCH_LABELS = {

@@ -81,7 +81,7 @@ class OfficialTorch:
         torch.set_num_threads(threads)
         self.clock = StageClock()
         self.sea_raft = None if models.sea_raft is None else with_sampler(models.sea_raft, Sampler.GRID)
-        self.decoder = with_sampler(models.decoder, Sampler.GRID)
+        self.pose_network = with_sampler(models.decoder, Sampler.GRID)
         self.dino = None if models.dino is None else models.dino.eval()
         self.dis = None if models.dis is None else DISFlow(models.dis)
         self.preprocess: Preprocessor | None = None  # built on the first frame (its size)
@@ -91,8 +91,8 @@ class OfficialTorch:
             for attr, stage in SEA_RAFT_MODULES.items():
                 self.clock.hook(getattr(self.sea_raft, attr), f"sea_raft.{stage}")
             self.sea_raft.stage_timer = lambda stage: self.clock.stage(f"sea_raft.{stage}")
-        for attr in POSE_NETWORK_MODULES:
-            self.clock.hook(getattr(self.decoder, attr), f"decoder.{attr}")
+        for attr in POSE_NETWORK_MODULES:  # stage names as the graph's, "decoder"
+            self.clock.hook(getattr(self.pose_network, attr), f"decoder.{attr}")
         self._prev: tuple[np.ndarray, torch.Tensor] | None = None
 
     @torch.no_grad()
@@ -130,8 +130,8 @@ class OfficialTorch:
                 both = self.dino(torch.cat([image1, image2]))  # (2, C, h, w): one batch, as the official code
             tokens = (both[:1], both[1:])
         with self.clock.stage("decoder"):
-            out = self.decoder(flow, self.layer, *tokens)
-            motion = self.decoder.motion(out[0], out[1])  # (1, 6)
+            out = self.pose_network(flow, self.layer, *tokens)
+            motion = self.pose_network.motion(out[0], out[1])  # (1, 6)
         return motion[0].double().numpy()
 
 

@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from tests.support.tiny_models import tiny_model_dir
 from mvoformer.runtime import geometry as G
 from mvoformer.runtime.model_dir import load_model_dir
 from mvoformer.runtime.trajectory import Trajectory
@@ -21,6 +20,7 @@ from benchmarks import _accuracy_methods as methods
 from benchmarks import _accuracy_report as report
 from benchmarks import _accuracy_sequences as sequences
 from benchmarks import accuracy
+from tests.support.tiny_models import tiny_model_dir
 
 SYN_SIZE, SYN_FRAMES = "128x160", 6
 

@@ -15,8 +15,9 @@ torch = pytest.importorskip("torch")
 
 from mvoformer.export.parity import parity  # noqa: E402
 from mvoformer.export.registry import PIPELINE_MOTION_TOLERANCE  # noqa: E402
-from tests.support.tiny_models import TINY_SIZE, tiny_model_dir, tiny_models  # noqa: E402
 from mvoformer.models.pipeline import TorchPipeline  # noqa: E402
+
+from tests.support.tiny_models import TINY_SIZE, tiny_model_dir, tiny_models  # noqa: E402
 
 FRAMES = 6
 FPS = 10.0

@@ -8,8 +8,9 @@ pytest.importorskip("torch")
 pytest.importorskip("onnx")
 pytest.importorskip("onnxscript")
 
-from tests.support.tiny_models import one_torch_thread, tiny_model_dir, tiny_models  # noqa: E402
 from mvoformer.runtime.contract import Configuration, FlowSource  # noqa: E402
+
+from tests.support.tiny_models import one_torch_thread, tiny_model_dir, tiny_models  # noqa: E402
 
 
 @pytest.fixture(autouse=True)

@@ -14,7 +14,6 @@ from mvoformer.export.parity import parity
 from mvoformer.export.registry import (PIPELINE_MOTION_TOLERANCE, TOLERANCES, example_intrinsics, make_examples,
                                        textured_frames)
 from mvoformer.export.sources import load_sources
-from tests.support.tiny_models import model_dir_parity
 from mvoformer.models.dinov3 import VITS16PLUS, random_state_dict
 from mvoformer.models.mvoformer import MVOFormerConfig, random_official_state
 from mvoformer.models.mvoformer.layout import DINOV3_PREFIX
@@ -24,6 +23,8 @@ from mvoformer.runtime.contract import Configuration, FlowSource
 from mvoformer.runtime.model_dir import load_model_dir
 from mvoformer.runtime.odometry import Odometry
 from mvoformer.runtime.preprocess import intrinsics_layer
+
+from tests.support.tiny_models import model_dir_parity
 
 pytestmark = pytest.mark.slow
 

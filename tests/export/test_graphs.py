@@ -11,10 +11,11 @@ import onnx
 from mvoformer.export.manifest import facts_from_metadata
 from mvoformer.export.onnx_io import FORBIDDEN_OPS, read_metadata
 from mvoformer.export.registry import TOLERANCES, graph_specs, make_examples
-from tests.support.tiny_models import TINY_SIZE, model_dir_parity
 from mvoformer.runtime.contract import MANIFEST_NAME, OPSET, Configuration, graph_inputs, graph_outputs
 from mvoformer.runtime.model_dir import load_model_dir, sha256_file
 from mvoformer.runtime.providers import create_session
+
+from tests.support.tiny_models import TINY_SIZE, model_dir_parity
 
 
 def test_every_graph_and_output_matches_torch_within_the_tolerance_table(tiny):

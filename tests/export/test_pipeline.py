@@ -8,12 +8,13 @@ import torch
 
 from mvoformer.export.parity import parity
 from mvoformer.export.registry import PIPELINE_MOTION_TOLERANCE, example_intrinsics, textured_frames
-from tests.support.tiny_models import TINY_SIZE
 from mvoformer.models.pipeline import TorchPipeline
 from mvoformer.runtime.contract import FlowSource
 from mvoformer.runtime.dis_flow import DISFlow, DISParams, grey_u8
 from mvoformer.runtime.odometry import Odometry
 from mvoformer.runtime.preprocess import intrinsics_layer
+
+from tests.support.tiny_models import TINY_SIZE
 
 FRAMES = 4
 

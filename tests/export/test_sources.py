@@ -10,12 +10,13 @@ import torch
 from mvoformer.export.checkpoint_format import (ConfigError, config_from_checkpoint, config_to_dict,
                                                 dataclass_from_dict, training_checkpoint)
 from mvoformer.export.sources import SourceError, load_decoder, load_flow_model, load_sources
-from tests.support.tiny_models import TINY_DINO, TINY_SEA_RAFT, tiny_mvoformer_config, write_tiny_checkpoints  # noqa: E501
 from mvoformer.models.dinov3 import VITS16PLUS, DINOv3Config, random_state_dict
 from mvoformer.models.mvoformer import MVOFormerConfig, random_official_state
 from mvoformer.models.sampling import Sampler
 from mvoformer.models.sea_raft import SeaRAFTConfig, random_official_state_dict
 from mvoformer.runtime.contract import Configuration, FlowSource
+
+from tests.support.tiny_models import TINY_DINO, TINY_SEA_RAFT, tiny_mvoformer_config, write_tiny_checkpoints  # noqa: E501
 
 
 @pytest.fixture(scope="module")

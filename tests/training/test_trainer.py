@@ -14,8 +14,9 @@ from mvoformer.models.training import read_training_checkpoint, train
 from mvoformer.models.training.config import (AugmentConfig, DataConfig, DatasetSpec, OptimizerConfig, Precision,
                                               RunConfig, ScheduleConfig, TorchDevice, TrainConfig)
 from mvoformer.models.training.reproducibility import torch_globals_kept
-from tests.support.toy_dataset import write_toy_dataset
 from mvoformer.models.training.weights import SEMANTIC_ONLY, load_initial_state
+
+from tests.support.toy_dataset import write_toy_dataset
 
 QUIET = dict(log=lambda _: None)
 

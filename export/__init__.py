@@ -1,11 +1,11 @@
 """ONNX export of the flow, DINO and decoder graphs, with a manifest (``mvo-export``).
 
 Reading order: ``sources`` (checkpoint files -> eval-mode torch models, gather-only samplers; reading a
-file in ``files``, the MVOFormer part in ``mvoformer_source``, the project's own file format in
-``checkpoint_format``) -> ``wrappers`` (the modules that become graphs) -> ``registry``
-(graphs, example inputs, the tolerance table) -> ``onnx_io`` (trace, clean, check one graph) ->
-``manifest`` -> ``exporter.export_model_dir``. ``parity`` compares ORT with torch; ``testing`` makes tiny
-random-weight model directories for tests.
+file in ``files``, the MVOFormer part in ``mvoformer_source``; the project's own file format is
+``mvoformer.models.checkpoint_format``, shared with training) -> ``wrappers`` (the modules that become
+graphs) -> ``registry`` (graphs, example inputs, the tolerance table) -> ``onnx_io`` (trace, clean, check
+one graph) -> ``manifest`` -> ``exporter.export_model_dir``. ``parity`` compares ORT with torch;
+``testing`` makes tiny random-weight model directories for tests.
 
 Nothing is imported here, so that ``mvoformer.export.<module>`` loads only what it needs.
 

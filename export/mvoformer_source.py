@@ -1,6 +1,6 @@
 """The MVOFormer checkpoint of an export (``--mvoformer``) -> the pose network and, if it has them, the
 DINOv3 weights. Official files (``MVOFormer.pth``, ``stage_1_model.pth``) and this project's training
-checkpoints (``checkpoint_format``) alike; the configuration is detected or checked.
+checkpoints (``models.checkpoint_format``) alike; the configuration is detected or checked.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from pathlib import Path
 
 from torch import Tensor
 
-from mvoformer.export import checkpoint_format as fmt
+from mvoformer.models import checkpoint_format as fmt
 from mvoformer.export.files import CheckpointFile, SourceError, listing, read_checkpoint
 from mvoformer.models.dinov3 import DINOv3Config
 from mvoformer.models.mvoformer import MVOFormerConfig, PoseNetwork, load_mvoformer_state

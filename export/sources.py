@@ -1,7 +1,7 @@
 """Checkpoint files named on the command line -> the eval-mode torch models that the graphs are traced from.
 
 Every model is built with ``Sampler.GATHER`` (no GridSample in any exported graph) and loaded strictly.
-Accepted files (the project's own format is documented in ``checkpoint_format``):
+Accepted files (the project's own format is documented in ``models.checkpoint_format``):
 
 - ``--mvoformer``: the official ``MVOFormer.pth`` (full, DINOv3 inside) or ``stage_1_model.pth``
   (flow-only), as ``{'model_state': ...}`` or a raw state dict; or this project's training checkpoint.
@@ -20,7 +20,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from mvoformer.export import checkpoint_format as fmt
+from mvoformer.models import checkpoint_format as fmt
 from mvoformer.export.files import CheckpointFile, SourceError, read_checkpoint, sha256_file
 from mvoformer.export.mvoformer_source import DecoderSource, load_decoder
 from mvoformer.models import sea_raft as raft

@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 
 import torch
 
-from mvoformer.export.checkpoint_format import config_to_dict, training_checkpoint
+from mvoformer.models.checkpoint_format import config_to_dict, training_checkpoint
 from mvoformer.export.parity import Parity
 from mvoformer.models.dinov3 import VITS16PLUS, random_state_dict
 from mvoformer.models.mvoformer import MVOFormerConfig, load_mvoformer_state, random_official_state
@@ -55,7 +55,7 @@ class TinyCheckpoints:
 def write_tiny_checkpoints(directory: str | Path, configuration: Configuration | str = Configuration.FULL,
                            flow_source: FlowSource | str = FlowSource.SEA_RAFT, seed: int = 0,
                            dino_inside: bool = True, own_names: bool = False) -> TinyCheckpoints:
-    """Tiny random checkpoints in the formats ``mvo-export`` reads (see ``checkpoint_format``).
+    """Tiny random checkpoints in the formats ``mvo-export`` reads (see ``models.checkpoint_format``).
 
     The MVOFormer file is a training checkpoint: config entry, official-layout ``model_state`` (or
     PoseNetwork names with ``own_names``), the DINOv3 weights inside it (``dinov3.dinov3.*``) or, with

@@ -5,7 +5,7 @@ Format (``torch.save`` of plain values and tensors, read with ``torch.load(weigh
     {
       "format": "mvoformer-train", "version": 1,
       "model_state":     PoseNetwork.state_dict()  (this project's names),
-      "config":          MVOFormerConfig as a dict (export.checkpoint_format.config_to_dict),
+      "config":          MVOFormerConfig as a dict (models.checkpoint_format.config_to_dict),
       "train_config":    TrainConfig as a nested dict (config.train_config_to_dict),
       "optimizer_state": OfficialAdamW.state_dict(),
       "scheduler_state": {"epoch", "epochs", "base_lr"},
@@ -25,7 +25,7 @@ Format (``torch.save`` of plain values and tensors, read with ``torch.load(weigh
     }
 
 ``model_state`` + ``config`` (+ ``flow_source``, ``dis``, ``dinov3_*``) are the entries that
-``export.checkpoint_format`` reads; ``read_training_checkpoint`` is the stable reader for other code.
+``models.checkpoint_format`` reads; ``read_training_checkpoint`` is the stable reader for other code.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ import torch
 from torch import Tensor
 
 from mvoformer.models.weights_file import WeightsFileError, load_weights_file
-from mvoformer.export.checkpoint_format import ConfigError, config_from_checkpoint, training_checkpoint
+from mvoformer.models.checkpoint_format import ConfigError, config_from_checkpoint, training_checkpoint
 from mvoformer.models.mvoformer.config import MVOFormerConfig
 
 FORMAT = "mvoformer-train"
@@ -64,7 +64,7 @@ def save_checkpoint(path: Path, payload: Mapping[str, Any]) -> Path:
 def build_payload(model_state: Mapping[str, Tensor], config: MVOFormerConfig, **entries: Any) -> dict[str, Any]:
     """The dict ``save_checkpoint`` writes: model state and configuration, plus the entries listed above.
 
-    The export format's own writer (``export.checkpoint_format.training_checkpoint``) lays it out, so the
+    The export format's own writer (``models.checkpoint_format.training_checkpoint``) lays it out, so the
     entries ``mvo-export`` reads have one owner."""
     return training_checkpoint({k: v.detach().cpu() for k, v in model_state.items()}, config, **entries)
 

@@ -27,7 +27,7 @@ import torch
 from torch import Tensor
 from torch.utils.data import DataLoader
 
-from mvoformer.export.checkpoint_format import config_to_dict
+from mvoformer.models.checkpoint_format import config_to_dict
 from mvoformer.models.mvoformer import PoseNetwork, mvoformer_loss, token_similarity
 from mvoformer.models.training import dis_cache
 from mvoformer.models.training.checkpoint import build_payload, load_checkpoint, save_checkpoint

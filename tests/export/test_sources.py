@@ -7,7 +7,7 @@ import dataclasses
 import pytest
 import torch
 
-from mvoformer.export.checkpoint_format import (ConfigError, config_from_checkpoint, config_to_dict,
+from mvoformer.models.checkpoint_format import (ConfigError, config_from_checkpoint, config_to_dict,
                                                 dataclass_from_dict, training_checkpoint)
 from mvoformer.export.sources import SourceError, load_decoder, load_flow_model, load_sources
 from mvoformer.export.testing import TINY_DINO, TINY_SEA_RAFT, tiny_mvoformer_config, write_tiny_checkpoints

@@ -8,7 +8,7 @@ import json
 import pytest
 import torch
 
-from mvoformer.export.checkpoint_format import config_from_checkpoint
+from mvoformer.models.checkpoint_format import config_from_checkpoint
 from mvoformer.models.mvoformer import MVOFormerConfig, PoseNetwork
 from mvoformer.models.training import read_training_checkpoint, train
 from mvoformer.models.training.config import (AugmentConfig, DataConfig, DatasetSpec, Device, OptimizerConfig,

@@ -32,6 +32,7 @@ from collections.abc import Mapping
 from enum import Enum
 from typing import Any, TypeVar
 
+from mvoformer.models.checkpoint_error import ConfigError
 from mvoformer.models.mvoformer.config import MVOFormerConfig
 
 T = TypeVar("T")
@@ -43,10 +44,6 @@ DINOV3_CONFIG_KEY = "dinov3_config"
 FLOW_SOURCE_KEY = "flow_source"
 DIS_KEY = "dis"
 STATE_DICT_KEY = "state_dict"
-
-
-class ConfigError(ValueError):
-    """A configuration dict that does not fit its dataclass; the one-line message names the fields."""
 
 
 def _plain(value: Any) -> Any:

@@ -18,17 +18,12 @@ from pathlib import Path
 import torch
 from torch import Tensor
 
+from mvoformer.models.checkpoint_error import WeightsFileError
 from mvoformer.models.safetensors_io import SafetensorsError, read_safetensors
 
 
 MODULE_PREFIX = "module."  # (Distributed)DataParallel's
 WRAPPERS = ("model_state", "state_dict")  # keys of training-checkpoint dicts that hold the state dict
-
-
-class WeightsFileError(ValueError):
-    def __init__(self, path: Path, reason: str):
-        super().__init__(f"{path}: {reason}")
-        self.path, self.reason = path, reason
 
 
 def _numpy_scalar_globals() -> list:

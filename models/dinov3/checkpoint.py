@@ -15,17 +15,15 @@ from collections.abc import Mapping
 import torch
 from torch import Tensor
 
+from mvoformer.models.checkpoint_error import CheckpointError, WeightsFileError
+from mvoformer.models.mvoformer.layout import DINOV3_PREFIX
+from mvoformer.models.weights_file import describe_weights, load_weights_file, strip_module_prefix
+
 from .config import PRESETS, DINOv3Config, preset
 from .hf_layout import from_hf, is_hf_layout
 from .layers import k_bias_mask
 from .layout import official_layout
-from mvoformer.models.mvoformer.layout import DINOV3_PREFIX
-from mvoformer.models.weights_file import WeightsFileError, describe_weights, load_weights_file, strip_module_prefix
 from .vit import DINOv3ViT
-
-
-class CheckpointError(ValueError):
-    """A checkpoint that cannot be loaded; the one-line message names the file or keys at fault."""
 
 
 def load_dinov3(source: str | os.PathLike | Mapping[str, object], config: DINOv3Config | None = None) -> DINOv3ViT:

@@ -27,7 +27,8 @@ from pathlib import Path
 import torch
 from torch import Tensor
 
-from mvoformer.models.weights_file import WeightsFileError, describe_weights, load_weights_file, strip_module_prefix
+from mvoformer.models.checkpoint_error import CheckpointError, WeightsFileError
+from mvoformer.models.weights_file import describe_weights, load_weights_file, strip_module_prefix
 from mvoformer.runtime.model_dir import sha256_file
 from mvoformer.models.mvoformer.config import MVOFormerConfig
 from mvoformer.models.mvoformer.layout import DINOV3_PREFIX, official_layout, semantic_block_prefixes
@@ -35,10 +36,6 @@ from mvoformer.runtime.contract import Configuration
 
 __all__ = ["CheckpointError", "MVOFormerCheckpoint", "load_mvoformer_state", "official_to_network_key",
            "infer_config", "official_layout"]
-
-
-class CheckpointError(ValueError):
-    """A checkpoint that is not, or not exactly, an MVOFormer checkpoint; the message names the keys."""
 
 
 @dataclass(frozen=True)

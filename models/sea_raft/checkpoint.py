@@ -14,8 +14,9 @@ from pathlib import Path
 import torch
 from torch import Tensor
 
+from mvoformer.models.checkpoint_error import CheckpointError, WeightsFileError
 from mvoformer.models.sampling import Sampler
-from mvoformer.models.weights_file import (WRAPPERS, WeightsFileError, describe_weights, load_weights_file,
+from mvoformer.models.weights_file import (WRAPPERS, describe_weights, load_weights_file,
                                            strip_module_prefix)
 
 from .config import TRUNK_BLOCKS, SeaRAFTConfig, Variant, parse_variant
@@ -24,10 +25,6 @@ from .raft import SeaRAFT
 
 MARKERS = ("fnet.conv1.weight", "cnet.conv1.weight", "update_block.encoder.convc1.weight")
 SHOWN = 6  # keys named in one error line
-
-
-class CheckpointError(ValueError):
-    """A file or state dict that is not (or not the asked) Sea-RAFT checkpoint; one-line message."""
 
 
 def _names(keys: list[str]) -> str:

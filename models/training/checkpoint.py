@@ -38,17 +38,14 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from mvoformer.models.weights_file import WeightsFileError, load_weights_file
-from mvoformer.models.checkpoint_format import ConfigError, config_from_checkpoint, training_checkpoint
+from mvoformer.models.checkpoint_error import ConfigError, TrainingCheckpointError, WeightsFileError
+from mvoformer.models.checkpoint_format import config_from_checkpoint, training_checkpoint
+from mvoformer.models.weights_file import load_weights_file
 from mvoformer.models.mvoformer.config import MVOFormerConfig
 
 FORMAT = "mvoformer-train"
 VERSION = 1
 _NOT_META = ("model_state", "config", "optimizer_state")
-
-
-class TrainingCheckpointError(ValueError):
-    """A file that is not a readable training checkpoint of this project; the message names it."""
 
 
 def save_checkpoint(path: Path, payload: Mapping[str, Any]) -> Path:

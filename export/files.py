@@ -6,9 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-
-from mvoformer.models.weights_file import WeightsFileError, load_weights_file
-from mvoformer.runtime.model_dir import sha256_file
+from mvoformer.models.weights_file import WeightsFileError, load_weights_file, sha256_file
 
 
 class SourceError(ValueError):

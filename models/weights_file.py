@@ -6,11 +6,13 @@ unpickling code), with numpy scalars allowed because training scripts often stor
 is a short line, so each loader can name the file and its role in its own message.
 
 Also what every loader does with the object next: ``strip_module_prefix`` (a DDP-wrapped save) and
-``describe_weights`` (which other model's weights a wrong file holds, for the loader's error message).
+``describe_weights`` (which other model's weights a wrong file holds, for the loader's error message);
+and ``sha256_file``, the hash a loaded checkpoint is recorded with.
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
 from collections.abc import Mapping
 from pathlib import Path
@@ -60,6 +62,16 @@ def load_weights_file(path: str | os.PathLike) -> object:
             return torch.load(path, map_location="cpu", weights_only=True)
     except Exception as error:  # pickle, zip and weights_only refusals alike: the file is not ours to read
         raise WeightsFileError(path, f"not a readable checkpoint ({_first_line(error)})") from None
+
+
+def sha256_file(path: str | os.PathLike) -> str:
+    """The file's sha256 (hex), read in 1 MiB blocks: checkpoints are hundreds of MB. The export's manifest
+    records it; the runtime checks its own graph files with its own copy, being torch-free."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        while block := f.read(1 << 20):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 def strip_module_prefix(state: Mapping[str, object]) -> dict[str, object]:

@@ -28,8 +28,7 @@ import torch
 from torch import Tensor
 
 from mvoformer.models.checkpoint_error import CheckpointError, WeightsFileError
-from mvoformer.models.weights_file import describe_weights, load_weights_file, strip_module_prefix
-from mvoformer.runtime.model_dir import sha256_file
+from mvoformer.models.weights_file import describe_weights, load_weights_file, sha256_file, strip_module_prefix
 from mvoformer.models.mvoformer.config import MVOFormerConfig
 from mvoformer.models.mvoformer.layout import DINOV3_PREFIX, official_layout, semantic_block_prefixes
 from mvoformer.runtime.contract import Configuration

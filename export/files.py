@@ -31,7 +31,3 @@ def read_checkpoint(path: str | Path, option: str) -> tuple[object, CheckpointFi
     except WeightsFileError as error:
         raise SourceError(f"{option} {path}: {error.reason}") from None
     return obj, CheckpointFile(option, path, sha256_file(path))
-
-
-def listing(keys: list[str], limit: int = 4) -> str:
-    return ", ".join(keys[:limit]) + (f" (+{len(keys) - limit} more)" if len(keys) > limit else "")

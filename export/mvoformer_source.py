@@ -12,12 +12,13 @@ from pathlib import Path
 from torch import Tensor
 
 from mvoformer.models import checkpoint_format as fmt
-from mvoformer.export.files import CheckpointFile, SourceError, listing, read_checkpoint
+from mvoformer.export.files import CheckpointFile, SourceError, read_checkpoint
 from mvoformer.models.dinov3 import DINOv3Config
 from mvoformer.models.mvoformer import MVOFormerConfig, PoseNetwork, load_mvoformer_state
 from mvoformer.models.mvoformer.checkpoint import CheckpointError as MVOCheckpointError
 from mvoformer.models.mvoformer.layout import DINOV3_PREFIX
 from mvoformer.models.sampling import Sampler
+from mvoformer.models.state_dict import diff_state_dict, listing
 from mvoformer.models.weights_file import strip_module_prefix
 from mvoformer.runtime.contract import Configuration, FlowSource
 from mvoformer.runtime.dis_flow import DISParams
@@ -41,15 +42,9 @@ def _own_names(state: Mapping[str, object]) -> bool:
 
 def _load_network(config: MVOFormerConfig, state: Mapping[str, Tensor], label: str) -> PoseNetwork:
     network = PoseNetwork(config, Sampler.GATHER)
-    expected = network.state_dict()
-    missing = [k for k in expected if k not in state]
-    unexpected = [k for k in state if k not in expected]
-    wrong = [f"{k} {tuple(state[k].shape)} != {tuple(expected[k].shape)}" for k in expected
-             if k in state and isinstance(state[k], Tensor) and state[k].shape != expected[k].shape]
-    problems = [f"{what} {len(keys)}: {listing(keys)}" for what, keys in
-                (("missing", missing), ("unexpected", unexpected), ("mis-shaped", wrong)) if keys]
-    if problems:
-        raise SourceError(f"{label}: the state does not fit its config: " + "; ".join(problems))
+    diff = diff_state_dict(state, network.state_dict())
+    if diff:
+        raise SourceError(f"{label}: the state does not fit its config: {diff.describe()}")
     network.load_state_dict(dict(state), strict=True)
     return network.eval()
 

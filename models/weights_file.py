@@ -22,6 +22,7 @@ from torch import Tensor
 
 from mvoformer.models.checkpoint_error import WeightsFileError
 from mvoformer.models.safetensors_io import SafetensorsError, read_safetensors
+from mvoformer.models.state_dict import listing
 
 
 MODULE_PREFIX = "module."  # (Distributed)DataParallel's
@@ -81,10 +82,6 @@ def strip_module_prefix(state: Mapping[str, object]) -> dict[str, object]:
     return dict(state)
 
 
-def _listing(keys: list[str], limit: int) -> str:
-    return ", ".join(keys[:limit]) + (f" (+{len(keys) - limit} more)" if len(keys) > limit else "")
-
-
 def describe_weights(obj: object, wanted: str) -> str:
     """What a loaded object that is not ``wanted`` (e.g. "a DINOv3 ViT") looks like, in a few words.
 
@@ -103,10 +100,10 @@ def describe_weights(obj: object, wanted: str) -> str:
     inner = next((obj[k] for k in WRAPPERS if isinstance(obj.get(k), Mapping)), None)
     if inner is not None:
         inside = describe_weights(inner, wanted)
-        return f"a training checkpoint dict (keys: {_listing(keys, 6)}); its state dict is {inside}"
+        return f"a training checkpoint dict (keys: {listing(keys, 6)}); its state dict is {inside}"
     non_tensors = [k for k, v in zip(keys, obj.values()) if not isinstance(v, Tensor)]
     if non_tensors:
-        return f"a dict with non-tensor entries ({_listing(non_tensors, 4)}), not a state dict"
+        return f"a dict with non-tensor entries ({listing(non_tensors, 4)}), not a state dict"
     keys = [str(k) for k in strip_module_prefix(obj)]
 
     def has(*prefixes: str) -> bool:
@@ -130,4 +127,4 @@ def describe_weights(obj: object, wanted: str) -> str:
         return "a ConvNeXt backbone (downsample_layers/stages keys)"
     if "conv1.weight" in keys and has("layer1."):
         return "a torchvision ResNet state dict (conv1/layer1 keys)"
-    return f"{len(keys)} keys, none of {wanted} (first: {_listing(keys, 3)})"
+    return f"{len(keys)} keys, none of {wanted} (first: {listing(keys, 3)})"

@@ -17,6 +17,7 @@ from torch import Tensor
 
 from mvoformer.models.checkpoint_error import CheckpointError, WeightsFileError
 from mvoformer.models.mvoformer.layout import DINOV3_PREFIX
+from mvoformer.models.state_dict import diff_state_dict, listing
 from mvoformer.models.weights_file import describe_weights, load_weights_file, strip_module_prefix
 
 from .config import PRESETS, DINOv3Config, preset
@@ -101,20 +102,14 @@ def check_layout(state: Mapping[str, object], config: DINOv3Config) -> None:
     """Raise CheckpointError unless ``state`` has exactly the official keys and shapes for ``config``
     and every ``bias_mask`` is the K-third mask."""
     expected = official_layout(config)
-    missing = [k for k in expected if k not in state]
-    unexpected = [k for k in state if k not in expected]
-    misshaped = [f"{k} {_shape(v)} (expected {expected[k]})" for k, v in state.items()
-                 if k in expected and _shape(v) != expected[k]]
-    problems = [f"{len(keys)} {what}: {_listing(keys)}" for what, keys in
-                (("missing", missing), ("unexpected", unexpected), ("mis-shaped", misshaped)) if keys]
-    if not problems:
-        bad_masks = [k for k in expected if k.endswith("bias_mask")
-                     and not torch.equal(state[k].float(), k_bias_mask(expected[k][0]))]
-        if bad_masks:
-            problems.append(f"{len(bad_masks)} bias_mask not the K-third mask (ones, zeros over [C, 2C)): "
-                            f"{_listing(bad_masks)}")
-    if problems:
-        raise CheckpointError(f"not a DINOv3 {config.name} state dict: " + "; ".join(problems))
+    diff = diff_state_dict(state, expected)
+    if diff:
+        raise CheckpointError(f"not a DINOv3 {config.name} state dict: {diff.describe()}")
+    bad_masks = [k for k in expected if k.endswith("bias_mask")
+                 and not torch.equal(state[k].float(), k_bias_mask(expected[k][0]))]
+    if bad_masks:
+        raise CheckpointError(f"not a DINOv3 {config.name} state dict: {len(bad_masks)} bias_mask not the K-third "
+                              f"mask (ones, zeros over [C, 2C)): {listing(bad_masks)}")
 
 
 def describe(state: Mapping[str, object]) -> str:
@@ -147,11 +142,3 @@ def _model_state(state: Mapping[str, object]) -> Mapping[str, object]:
     inner = state.get("model_state") if isinstance(state, Mapping) else None
     return inner if isinstance(inner, Mapping) else state
 
-
-def _shape(value: object) -> tuple[int, ...] | str:
-    return tuple(value.shape) if isinstance(value, Tensor) else type(value).__name__
-
-
-def _listing(items: list[str], limit: int = 4) -> str:
-    shown = ", ".join(items[:limit])
-    return shown + (f" (+{len(items) - limit} more)" if len(items) > limit else "")

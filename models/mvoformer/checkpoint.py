@@ -28,6 +28,7 @@ import torch
 from torch import Tensor
 
 from mvoformer.models.checkpoint_error import CheckpointError, WeightsFileError
+from mvoformer.models.state_dict import StateDictDiff, diff_state_dict, listing
 from mvoformer.models.weights_file import describe_weights, load_weights_file, sha256_file, strip_module_prefix
 from mvoformer.models.mvoformer.config import MVOFormerConfig
 from mvoformer.models.mvoformer.layout import DINOV3_PREFIX, official_layout, semantic_block_prefixes
@@ -93,12 +94,6 @@ def official_to_network_key(key: str, config: MVOFormerConfig) -> str | None:
     raise CheckpointError(f"no PoseNetwork name for official key {key!r}")
 
 
-def _names(keys, limit: int = 5) -> str:
-    keys = sorted(keys)
-    more = f" (+{len(keys) - limit} more)" if len(keys) > limit else ""
-    return ", ".join(keys[:limit]) + more
-
-
 def _read(source) -> tuple[object, str | None, str]:
     if not isinstance(source, (str, os.PathLike)):
         return source, None, "<state dict>"
@@ -123,7 +118,7 @@ def _state_dict(obj: object, source: str) -> dict[str, Tensor]:
                               f"{describe_weights(state, 'an MVOFormer network')}")
     bad = [k for k, v in state.items() if not isinstance(v, Tensor)]
     if bad:
-        raise CheckpointError(f"{source}: non-tensor entries in the state dict: {_names(bad)}")
+        raise CheckpointError(f"{source}: non-tensor entries in the state dict: {listing(bad)}")
     return state
 
 
@@ -187,7 +182,7 @@ def load_mvoformer_state(source, configuration: Configuration | str | None = Non
     dino = {k[len(DINOV3_PREFIX):]: v for k, v in state.items() if k.startswith(DINOV3_PREFIX)}
     stray = [k for k in state if k.startswith("dinov3.") and not k.startswith(DINOV3_PREFIX)]
     if stray:
-        raise CheckpointError(f"{name}: unexpected keys: {_names(stray)}")
+        raise CheckpointError(f"{name}: {StateDictDiff(unexpected=tuple(stray)).describe()}")
     state = {k: v for k, v in state.items() if not k.startswith("dinov3.")}
     if configuration is None:
         configuration = Configuration.FULL if dino else Configuration.FLOW_ONLY
@@ -200,14 +195,9 @@ def load_mvoformer_state(source, configuration: Configuration | str | None = Non
     if configuration is Configuration.FULL:
         has_block = True  # required: report its keys as missing if absent
     expected = official_layout(config, semantic_block=has_block)
-    missing = [k for k in expected if k not in state]
-    unexpected = [k for k in state if k not in expected]
-    wrong = [f"{k} {tuple(state[k].shape)} != {expected[k]}" for k in expected
-             if k in state and tuple(state[k].shape) != expected[k]]
-    problems = [f"{what}: {_names(keys)}" for what, keys in
-                (("missing keys", missing), ("unexpected keys", unexpected), ("shape mismatch", wrong)) if keys]
-    if problems:
-        raise CheckpointError(f"{name}: not the official {configuration.value} layout: " + "; ".join(problems))
+    diff = diff_state_dict(state, expected)
+    if diff:
+        raise CheckpointError(f"{name}: not the official {configuration.value} layout: {diff.describe()}")
     if has_block:
         _check_copies(state, config, name)
 

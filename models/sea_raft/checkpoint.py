@@ -16,6 +16,7 @@ from torch import Tensor
 
 from mvoformer.models.checkpoint_error import CheckpointError, WeightsFileError
 from mvoformer.models.sampling import Sampler
+from mvoformer.models.state_dict import diff_state_dict
 from mvoformer.models.weights_file import (WRAPPERS, describe_weights, load_weights_file,
                                            strip_module_prefix)
 
@@ -24,12 +25,6 @@ from .layout import alias_pairs, model_layout, official_layout
 from .raft import SeaRAFT
 
 MARKERS = ("fnet.conv1.weight", "cnet.conv1.weight", "update_block.encoder.convc1.weight")
-SHOWN = 6  # keys named in one error line
-
-
-def _names(keys: list[str]) -> str:
-    shown = ", ".join(keys[:SHOWN])
-    return shown + (f" (+{len(keys) - SHOWN} more)" if len(keys) > SHOWN else "")
 
 
 def describe(obj: object) -> str:
@@ -101,23 +96,17 @@ def remap_sea_raft(state_dict: Mapping[str, object], config: SeaRAFTConfig | Non
                 raise CheckpointError(f"Sea-RAFT keys {key} and {target} differ: they must be one BatchNorm registered twice")
             continue
         out[target or key] = value
-    problems = []
-    missing = [k for k in expected if k not in out]
-    unexpected = [k for k in out if k not in expected]
-    shapes = [f"{k} {tuple(v.shape)} != {expected[k]}" for k, v in out.items() if k in expected and tuple(v.shape) != expected[k]]
-    dtypes = [f"{k} {v.dtype}" for k, v in out.items() if k in expected and _wrong_dtype(k, v)]
-    for label, items in (("missing", missing), ("unexpected", unexpected), ("mis-shaped", shapes), ("wrong dtype", dtypes)):
-        if items:
-            problems.append(f"{label} {len(items)}: {_names(items)}")
-    if problems:
-        raise CheckpointError(f"Sea-RAFT state dict does not fit {_config_name(config)}: " + "; ".join(problems))
+    diff = diff_state_dict(out, expected, dtype_ok=_dtype_ok)
+    if diff:
+        raise CheckpointError(f"Sea-RAFT state dict does not fit {_config_name(config)}: {diff.describe()}")
     return {k: out[k] for k in expected}
 
 
-def _wrong_dtype(key: str, value: Tensor) -> bool:
+def _dtype_ok(key: str, value: Tensor) -> bool:
+    """Floating-point weights and statistics; an integer BatchNorm step counter."""
     if key.endswith("num_batches_tracked"):
-        return value.dtype.is_floating_point or value.dtype == torch.bool
-    return not value.dtype.is_floating_point
+        return not (value.dtype.is_floating_point or value.dtype == torch.bool)
+    return value.dtype.is_floating_point
 
 
 def _config_name(config: SeaRAFTConfig) -> str:

@@ -150,7 +150,7 @@ def test_dinov3_width_must_match_the_token_width(tmp_path):
     wide = tmp_path / "wide.pth"
     torch.save(random_state_dict(dataclasses.replace(TINY_DINO, embed_dim=32)), wide)
     # With the checkpoint's dinov3_config (width 16), the strict loader names the mis-shaped keys.
-    with pytest.raises(SourceError, match=r"--dinov3 .*wide.pth: not a DINOv3 vits16plus-tiny state dict: 42 mis"):
+    with pytest.raises(SourceError, match=r"--dinov3 .*wide.pth: not a DINOv3 vits16plus-tiny state dict: mis-shaped 42"):
         load_sources(ck.mvoformer, dinov3=wide)
     # Without it, a released ViT-S+ loads as itself and its width is compared with the decoder's tokens.
     checkpoint = torch.load(ck.mvoformer, weights_only=True)

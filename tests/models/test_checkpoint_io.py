@@ -1,10 +1,11 @@
-"""The checkpoint I/O every loader shares: one error hierarchy."""
+"""The checkpoint I/O every loader shares: one error hierarchy, one strict diff, one key listing."""
 
 import pytest
 
-pytest.importorskip("torch")
+torch = pytest.importorskip("torch")
 
 from mvoformer.models import checkpoint_error  # noqa: E402
+from mvoformer.models.state_dict import StateDictDiff, diff_state_dict, listing  # noqa: E402
 
 
 def test_every_loader_raises_one_checkpoint_error():
@@ -21,3 +22,38 @@ def test_every_loader_raises_one_checkpoint_error():
         assert issubclass(sub, base) and sub is not base
     error = weights_file.WeightsFileError("dir/x.pth", "no such file")
     assert str(error) == "dir/x.pth: no such file" and error.reason == "no such file"
+
+
+def test_listing_names_the_first_keys_and_counts_the_rest():
+    assert listing([]) == ""
+    assert listing(["a", "b"]) == "a, b"
+    assert listing([f"k{i}" for i in range(7)]) == "k0, k1, k2, k3 (+3 more)"
+    assert listing(iter("xyz"), limit=1) == "x (+2 more)"
+
+
+def test_diff_names_missing_unexpected_misshaped_and_non_tensors_in_one_line():
+    expected = {"a.weight": (2, 3), "a.bias": (2,), "b.weight": (4,), "c": ()}
+    state = {"a.weight": torch.zeros(3, 2), "a.bias": [0.0, 0.0], "c": torch.tensor(1), "x.weight": torch.zeros(1)}
+    diff = diff_state_dict(state, expected)
+    assert diff and diff.missing == ("b.weight",) and diff.unexpected == ("x.weight",)
+    assert diff.misshaped == (("a.weight", (3, 2), (2, 3)), ("a.bias", "list", (2,)))
+    assert diff.describe() == ("missing 1: b.weight; unexpected 1: x.weight; "
+                               "mis-shaped 2: a.weight (3, 2) != (2, 3), a.bias list != (2,)")
+    assert "\n" not in diff.describe()
+
+
+def test_diff_against_a_model_state_and_a_dtype_rule():
+    own = torch.nn.BatchNorm1d(3).state_dict()  # weight, bias, running_mean, running_var, num_batches_tracked
+    assert not diff_state_dict(own, own) and diff_state_dict(own, own).describe() == ""
+    state = {**own, "running_mean": own["running_mean"].long()}
+    assert not diff_state_dict(state, own)  # dtypes are checked only when the loader asks
+    floats = diff_state_dict(state, own, dtype_ok=lambda k, v: k == "num_batches_tracked" or v.is_floating_point())
+    assert floats.wrong_dtype == (("running_mean", torch.int64),)
+    assert floats.describe() == "wrong dtype 1: running_mean torch.int64"
+
+
+def test_diff_lists_at_most_four_keys_per_problem():
+    diff = StateDictDiff(missing=tuple(f"m{i}" for i in range(6)), unexpected=("u",))
+    assert diff.describe() == "missing 6: m0, m1, m2, m3 (+2 more); unexpected 1: u"
+    assert diff.describe(limit=6) == "missing 6: m0, m1, m2, m3, m4, m5; unexpected 1: u"
+    assert not StateDictDiff()

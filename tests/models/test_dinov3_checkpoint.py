@@ -104,12 +104,12 @@ def test_stage_1_checkpoint_has_no_backbone():
 
 
 @pytest.mark.parametrize("edit,message", [
-    (lambda s: s.pop("blocks.1.ls1.gamma"), "1 missing: blocks.1.ls1.gamma"),
-    (lambda s: s.update({"head.weight": torch.zeros(3)}), "1 unexpected: head.weight"),
-    (lambda s: s.update({"norm.weight": torch.zeros(10)}), r"1 mis-shaped: norm.weight \(10,\) \(expected \(64,\)\)"),
+    (lambda s: s.pop("blocks.1.ls1.gamma"), "missing 1: blocks.1.ls1.gamma"),
+    (lambda s: s.update({"head.weight": torch.zeros(3)}), "unexpected 1: head.weight"),
+    (lambda s: s.update({"norm.weight": torch.zeros(10)}), r"mis-shaped 1: norm.weight \(10,\) != \(64,\)"),
     (lambda s: s.update({"blocks.0.attn.qkv.bias_mask": torch.ones(192)}), "bias_mask not the K-third mask"),
     (lambda s: s.update({"cls_token": [0.0] * 64}), "cls_token list"),
-    (lambda s: [s.pop(k) for k in list(s) if k.startswith("blocks.1.")], "15 missing: blocks.1.norm1.weight, "
+    (lambda s: [s.pop(k) for k in list(s) if k.startswith("blocks.1.")], "missing 15: blocks.1.norm1.weight, "
                                                                           r".* \(\+11 more\)"),
 ])
 def test_strict_errors_name_the_keys(edit, message):
@@ -121,7 +121,7 @@ def test_strict_errors_name_the_keys(edit, message):
 
 
 def test_a_variant_mismatch_is_reported_as_keys():
-    with pytest.raises(CheckpointError, match="missing: blocks.0.mlp.w1.weight"):
+    with pytest.raises(CheckpointError, match=r"missing \d+: blocks.0.mlp.w1.weight"):
         remap_dinov3(random_state_dict(TINY, seed=0), config=TINY_PLUS)
 
 

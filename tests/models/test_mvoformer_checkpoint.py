@@ -110,20 +110,20 @@ def one_line_error(obj, pattern, **kwargs):
 def test_missing_key_is_named():
     state = random_official_state(TINY, dinov3_layout=FAKE_DINO)
     del state["fp_transformer.encoder.layers.0.norm1.weight"]
-    one_line_error(state, r"missing keys: fp_transformer\.encoder\.layers\.0\.norm1\.weight")
+    one_line_error(state, r"missing 1: fp_transformer\.encoder\.layers\.0\.norm1\.weight")
 
 
 def test_wrong_key_is_named():
     state = random_official_state(TINY, dinov3_layout=FAKE_DINO)
     state["fp_transformer.decoder.layers.1.norm9.bias"] = state.pop("fp_transformer.decoder.layers.1.norm3.bias")
-    message = one_line_error(state, r"unexpected keys: fp_transformer\.decoder\.layers\.1\.norm9\.bias")
-    assert "missing keys: fp_transformer.decoder.layers.1.norm3.bias" in message
+    message = one_line_error(state, r"unexpected 1: fp_transformer\.decoder\.layers\.1\.norm9\.bias")
+    assert "missing 1: fp_transformer.decoder.layers.1.norm3.bias" in message
 
 
 def test_shape_mismatch_is_named():
     state = random_official_state(TINY, dinov3_layout=FAKE_DINO)
     state["fp_transformer.decoder.layers.1.norm2.weight"] = torch.ones(31)
-    one_line_error(state, r"shape mismatch: fp_transformer\.decoder\.layers\.1\.norm2\.weight \(31,\) != \(32,\)")
+    one_line_error(state, r"mis-shaped 1: fp_transformer\.decoder\.layers\.1\.norm2\.weight \(31,\) != \(32,\)")
 
 
 @pytest.mark.parametrize("copy", [1, 2, 3])  # tiny: 2 layers, 4 copies
@@ -137,12 +137,12 @@ def test_differing_semantic_copy_is_named(copy):
 def test_partial_unused_block_in_flow_only_fails():
     state = random_official_state(TINY_FLOW, semantic_block=False)
     state["fp_transformer.decoder.layers.0.cross_attn_feature.to_q.weight"] = torch.zeros(32, 32)
-    one_line_error(state, r"missing keys: .*cross_attn_feature", base_config=TINY_FLOW)
+    one_line_error(state, r"missing \d+: .*cross_attn_feature", base_config=TINY_FLOW)
 
 
 def test_full_without_semantic_block_fails():
     state = random_official_state(TINY, semantic_block=False)
-    one_line_error(state, r"missing keys: .*cross_attn_feature", configuration="full")
+    one_line_error(state, r"missing \d+: .*cross_attn_feature", configuration="full")
 
 
 def test_flow_only_requested_for_full_file_fails():

@@ -106,7 +106,7 @@ def test_init_from_a_flow_only_model_into_the_full_model(toy, tmp_path):
     assert all(torch.equal(after[k], state[k]) for k in state)
     assert all(torch.equal(after[k], before[k]) for k in kept)
     wider = PoseNetwork(dataclasses.replace(MVOFormerConfig.tiny(semantic=False), head_dims=(8, 8)))
-    with pytest.raises(ValueError, match=r"shape mismatch: head.heads.0.rotation.0.bias \(16,\) != \(8,\)"):
+    with pytest.raises(ValueError, match=r"mis-shaped \d+: .*head.heads.0.translation.0.bias \(16,\) != \(8,\)"):
         load_initial_state(wider, state, "s1")
 
 

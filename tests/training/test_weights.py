@@ -38,7 +38,7 @@ def test_imagenet_resnet_loads_except_conv1(tmp_path):
 def test_wrong_widths_are_refused(tmp_path):
     path, _ = torchvision_file(tmp_path, PoseNetwork(MVOFormerConfig.tiny(semantic=False)))
     wider = PoseNetwork(dataclasses.replace(MVOFormerConfig.tiny(semantic=False), resnet_width=8))
-    with pytest.raises(ValueError, match="not a torchvision ResNet of the configured widths: shape mismatch"):
+    with pytest.raises(ValueError, match="not a torchvision ResNet of the configured widths: mis-shaped"):
         load_resnet_weights(wider, path)
     with pytest.raises(ValueError, match="no such file"):
         load_resnet_weights(wider, tmp_path / "absent.pth")

@@ -16,6 +16,7 @@ from mvoformer.export.files import CheckpointFile, SourceError, read_checkpoint
 from mvoformer.models.dinov3 import DINOv3Config
 from mvoformer.models.mvoformer import MVOFormerConfig, PoseNetwork, load_mvoformer_state
 from mvoformer.models.mvoformer.checkpoint import CheckpointError as MVOCheckpointError
+from mvoformer.models.mvoformer.configuration import detect_configuration, holds_dinov3, holds_semantic_block
 from mvoformer.models.mvoformer.layout import DINOV3_PREFIX
 from mvoformer.models.sampling import Sampler
 from mvoformer.models.state_dict import diff_state_dict, listing
@@ -49,39 +50,36 @@ def _load_network(config: MVOFormerConfig, state: Mapping[str, Tensor], label: s
     return network.eval()
 
 
-def _semantic_block(state: Mapping[str, object]) -> bool:
-    return any(".uncertainty_module." in k or "cross_attn_feature." in k for k in state)
-
-
 def _detect_configuration(obj: Mapping, dinov3_given: bool, label: str) -> Configuration | None:
-    """Full if the file holds DINOv3 weights or --dinov3 is given; None (flow-only, or not an MVOFormer file:
-    the loader says which) otherwise. A full model's motion-semantic block without DINOv3 weights is refused."""
+    """The configuration of an official file by the one rule (``detect_configuration``: full with DINOv3
+    weights inside or --dinov3 given); None for what is no MVOFormer state dict (the loader says what it is).
+
+    Without DINOv3 weights inside, the motion-semantic block settles what the rule cannot: absent, the file
+    cannot be full (--dinov3 is refused); present, it may be either (a stage-1 file carries the block too),
+    so without --dinov3 the user is asked rather than the file guessed flow-only."""
     inner = obj.get(fmt.STATE_KEY, obj)
     state = strip_module_prefix(inner) if isinstance(inner, Mapping) else {}
     if state.get("query_embed.weight") is None:
         return None
-    has_dino = any(str(k).startswith(DINOV3_PREFIX) for k in state)
-    if has_dino:
-        return Configuration.FULL
-    if not _semantic_block(state):
-        if dinov3_given:
+    if not holds_dinov3(state):
+        block = holds_semantic_block(state)
+        if dinov3_given and not block:
             raise SourceError(f"{label}: a flow-only MVOFormer checkpoint (no motion-semantic block): "
                               "--dinov3 is not used with it")
-        return None
-    if dinov3_given:
-        return Configuration.FULL
-    raise SourceError(f"{label}: a full MVOFormer checkpoint (it holds the motion-semantic block) "
-                      "without DINOv3 weights: pass --dinov3 DINOV3.pth (or --configuration flow_only "
-                      "if this is a stage-1 file carrying an unused block)")
+        if block and not dinov3_given:
+            raise SourceError(f"{label}: an MVOFormer checkpoint with the motion-semantic block but without "
+                              "DINOv3 weights: pass --dinov3 DINOV3.pth for the full model, or --configuration "
+                              "flow_only for a stage-1 file (the official builder registers the block in both)")
+    return detect_configuration(state, dinov3_given)
 
 
 def load_decoder(path: str | Path, configuration: Configuration | str | None = None,
                  dinov3_given: bool = False) -> DecoderSource:
     """The pose network of an MVOFormer checkpoint (official or this project's), and its DINOv3 weights if any.
 
-    configuration: None detects it (DINOv3 weights inside, or ``dinov3_given``, or a training config with
-    ``semantic`` = full; a file holding the motion-semantic block but no DINOv3 weights is refused: pass
-    --dinov3, or --configuration flow_only for a stage-1 file that carries an unused block).
+    configuration: None detects it (full with DINOv3 weights inside or ``dinov3_given``, or by a training
+    config's ``semantic``; an official file holding the motion-semantic block but no DINOv3 weights is
+    refused without ``dinov3_given``: pass --dinov3, or --configuration flow_only for a stage-1 file).
     """
     obj, file = read_checkpoint(path, "--mvoformer")
     label = f"--mvoformer {file.path}"

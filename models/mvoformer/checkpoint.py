@@ -31,6 +31,7 @@ from mvoformer.models.checkpoint_error import CheckpointError, WeightsFileError
 from mvoformer.models.state_dict import StateDictDiff, diff_state_dict, listing
 from mvoformer.models.weights_file import describe_weights, load_weights_file, sha256_file, strip_module_prefix
 from mvoformer.models.mvoformer.config import MVOFormerConfig
+from mvoformer.models.mvoformer.configuration import detect_configuration, holds_semantic_block
 from mvoformer.models.mvoformer.layout import DINOV3_PREFIX, official_layout, semantic_block_prefixes
 from mvoformer.runtime.contract import Configuration
 
@@ -173,7 +174,8 @@ def load_mvoformer_state(source, configuration: Configuration | str | None = Non
                          base_config: MVOFormerConfig | None = None) -> MVOFormerCheckpoint:
     """Read an official checkpoint (path or already-loaded object) and check it key by key.
 
-    configuration: None reads it from the file (DINOv3 keys present = full). base_config supplies what
+    configuration: None reads it from the file (``configuration.detect_configuration``: DINOv3 keys present
+    = full; the motion-semantic block alone is a stage-1 file's too). base_config supplies what
     the tensors do not fix (default: the official values). Raises CheckpointError naming the offending
     keys for anything missing, unexpected, misshapen, or a semantic-block copy that differs.
     """
@@ -183,17 +185,14 @@ def load_mvoformer_state(source, configuration: Configuration | str | None = Non
     stray = [k for k in state if k.startswith("dinov3.") and not k.startswith(DINOV3_PREFIX)]
     if stray:
         raise CheckpointError(f"{name}: {StateDictDiff(unexpected=tuple(stray)).describe()}")
-    state = {k: v for k, v in state.items() if not k.startswith("dinov3.")}
-    if configuration is None:
-        configuration = Configuration.FULL if dino else Configuration.FLOW_ONLY
-    configuration = Configuration(configuration)
+    configuration = detect_configuration(state) if configuration is None else Configuration(configuration)
     if configuration is Configuration.FLOW_ONLY and dino:
         raise CheckpointError(f"{name}: flow_only requested but the file holds dinov3.* keys (a full MVOFormer)")
+    state = {k: v for k, v in state.items() if not k.startswith("dinov3.")}
     config = infer_config(state, configuration is Configuration.FULL, base_config)
 
-    has_block = any(".uncertainty_module." in k or "cross_attn_feature." in k for k in state)
-    if configuration is Configuration.FULL:
-        has_block = True  # required: report its keys as missing if absent
+    # The full model requires the block (its keys are reported missing if absent); flow-only takes it whole or not.
+    has_block = configuration is Configuration.FULL or holds_semantic_block(state)
     expected = official_layout(config, semantic_block=has_block)
     diff = diff_state_dict(state, expected)
     if diff:

@@ -136,13 +136,20 @@ def test_an_mvoformer_file_given_as_sea_raft_is_named(tmp_path):
 def test_a_full_checkpoint_without_dinov3_needs_the_dinov3_option(tmp_path):
     official = tmp_path / "MVOFormer_nodino.pth"
     torch.save({"model_state": random_official_state(MVOFormerConfig.tiny())}, official)
-    with pytest.raises(SourceError, match=r"a full MVOFormer checkpoint .* without DINOv3 weights: pass --dinov3"):
+    with pytest.raises(SourceError, match=r"motion-semantic block but without DINOv3 weights: pass --dinov3"):
         load_sources(official, flow_source="dis")
     ck = write_tiny_checkpoints(tmp_path / "t", Configuration.FULL, FlowSource.SEA_RAFT, dino_inside=False)
     with pytest.raises(SourceError, match="a full MVOFormer checkpoint without DINOv3 weights: pass --dinov3"):
         load_sources(ck.mvoformer, ck.sea_raft)
     models = load_sources(ck.mvoformer, ck.sea_raft, ck.dinov3)  # with it: fine, and the file is recorded
     assert models.checkpoints["dinov3"].path == ck.dinov3
+
+
+def test_the_semantic_block_without_dinov3_loads_as_either_configuration_when_told(tmp_path):
+    official = tmp_path / "stage_1_model.pth"  # the block present, as the official builder saves stage 1
+    torch.save({"model_state": random_official_state(MVOFormerConfig.tiny(semantic=False))}, official)
+    assert load_decoder(official, "flow_only").configuration is Configuration.FLOW_ONLY
+    assert load_decoder(official, dinov3_given=True).configuration is Configuration.FULL
 
 
 def test_dinov3_width_must_match_the_token_width(tmp_path):

@@ -57,3 +57,17 @@ def test_diff_lists_at_most_four_keys_per_problem():
     assert diff.describe() == "missing 6: m0, m1, m2, m3 (+2 more); unexpected 1: u"
     assert diff.describe(limit=6) == "missing 6: m0, m1, m2, m3, m4, m5; unexpected 1: u"
     assert not StateDictDiff()
+
+
+def test_full_means_dinov3_weights_never_the_semantic_block_alone():
+    from mvoformer.models.mvoformer import MVOFormerConfig, random_official_state
+    from mvoformer.models.mvoformer.configuration import detect_configuration, holds_dinov3, holds_semantic_block
+    from mvoformer.runtime.contract import Configuration
+
+    # A stage-1 file as the official builder saves it: flow-only, the motion-semantic block registered anyway.
+    stage1 = random_official_state(MVOFormerConfig.tiny(semantic=False), semantic_block=True)
+    assert holds_semantic_block(stage1) and not holds_dinov3(stage1)
+    assert detect_configuration(stage1) is Configuration.FLOW_ONLY
+    assert detect_configuration(stage1, dinov3_given=True) is Configuration.FULL
+    full = {**stage1, "dinov3.dinov3.cls_token": torch.zeros(1, 1, 16)}
+    assert holds_dinov3(full) and detect_configuration(full) is Configuration.FULL

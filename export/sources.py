@@ -20,7 +20,6 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from mvoformer.models import checkpoint_format as fmt
 from mvoformer.export.files import CheckpointFile, SourceError, read_checkpoint, sha256_file
 from mvoformer.export.mvoformer_source import DecoderSource, load_decoder
 from mvoformer.models import sea_raft as raft
@@ -28,18 +27,12 @@ from mvoformer.models.dinov3 import CheckpointError as DINOv3CheckpointError
 from mvoformer.models.dinov3 import DINOv3Config, SemanticTokens, load_dinov3
 from mvoformer.models.mvoformer import MVOFormerConfig, PoseNetwork
 from mvoformer.models.sampling import Sampler
-from mvoformer.models.sea_raft.checkpoint import describe, unwrap_state_dict
-from mvoformer.models.sea_raft.config import TRUNK_BLOCKS
-from mvoformer.models.weights_file import strip_module_prefix
 from mvoformer.runtime.contract import Configuration, FlowSource
 from mvoformer.runtime.dis_flow import PRESETS as DIS_PRESETS
 from mvoformer.runtime.dis_flow import DISParams
 
 __all__ = ["CheckpointFile", "ExportModels", "SourceError", "load_decoder", "load_flow_model", "load_semantic",
            "load_sources", "read_checkpoint", "sha256_file"]
-
-CUSTOM = "custom"  # variant label of a Sea-RAFT or DINOv3 of non-released widths
-
 
 @dataclass
 class ExportModels:
@@ -63,42 +56,16 @@ class ExportModels:
 
 # ---- Sea-RAFT ----------------------------------------------------------------------------------------
 
-def _variant_of(config: raft.SeaRAFTConfig) -> str:
-    for variant in raft.Variant:
-        if config == raft.SeaRAFTConfig.for_variant(variant):
-            return variant.value
-    return CUSTOM
-
-
 def load_flow_model(path: str | Path, variant: str | None = None) -> tuple[raft.SeaRAFT, str, CheckpointFile]:
-    """Sea-RAFT (gather sampler, eval) from a released file or ``{'config', 'state_dict'}``; its variant label."""
+    """Sea-RAFT (gather sampler, eval) by the models' one path (``sea_raft_weights``); its variant label."""
     obj, file = read_checkpoint(path, "--sea-raft")
-    label = f"--sea-raft {file.path}"
     try:
-        asked = None if variant is None else raft.parse_variant(variant)
-        if isinstance(obj, Mapping) and fmt.CONFIG_KEY in obj and isinstance(obj.get(fmt.STATE_DICT_KEY), Mapping):
-            config = fmt.dataclass_from_dict(raft.SeaRAFTConfig, obj[fmt.CONFIG_KEY], label)
-            state = strip_module_prefix(obj[fmt.STATE_DICT_KEY])
-            if asked is not None and config != raft.SeaRAFTConfig.for_variant(asked):
-                raise SourceError(f"{label}: holds a Sea-RAFT of its own config ({_variant_of(config)}), "
-                                  f"--sea-raft-variant {asked.value} was asked")
-        else:
-            state = unwrap_state_dict(obj)
-            if state is None:
-                raise SourceError(f"{label}: not a Sea-RAFT checkpoint: it looks like {describe(obj)}")
-            found = raft.detect_variant(state)
-            if asked is not None and TRUNK_BLOCKS[asked] != TRUNK_BLOCKS[found]:
-                hint = " (L runs M weights for 12 iterations)" if asked is raft.Variant.L else ""
-                raise SourceError(f"{label}: holds variant {found.value} weights, --sea-raft-variant "
-                                  f"{asked.value} was asked{hint}")
-            config = raft.SeaRAFTConfig.for_variant(asked or found)
-        model = raft.SeaRAFT(config, sampler=Sampler.GATHER)
-        model.load_state_dict(raft.remap_sea_raft(state, config), strict=True)
-    except (raft.CheckpointError, ValueError) as error:
-        if isinstance(error, SourceError):
-            raise
-        raise SourceError(f"{label}: {error}") from None
-    return model.eval(), _variant_of(config), file
+        config, state = raft.sea_raft_weights(obj, variant, option="--sea-raft-variant")
+    except ValueError as error:  # a CheckpointError, or an unknown variant name
+        raise SourceError(f"--sea-raft {file.path}: {error}") from None
+    model = raft.SeaRAFT(config, sampler=Sampler.GATHER)
+    model.load_state_dict(state, strict=True)
+    return model.eval(), raft.variant_label(config), file
 
 
 # ---- DINOv3 ------------------------------------------------------------------------------------------

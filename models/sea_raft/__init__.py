@@ -7,8 +7,8 @@ or ``SeaRAFT(SeaRAFTConfig.for_variant("S"))`` + ``load_state_dict(remap_sea_raf
 
 from mvoformer.models.sampling import Sampler
 
-from .checkpoint import CheckpointError, detect_variant, load_sea_raft, read_state_dict, remap_sea_raft
-from .config import SeaRAFTConfig, Variant, parse_variant
+from .checkpoint import CheckpointError, detect_variant, load_sea_raft, read_state_dict, remap_sea_raft, sea_raft_weights
+from .config import SeaRAFTConfig, Variant, parse_variant, variant_label, variant_of
 from .layout import model_layout, official_layout, parameter_count, random_official_state_dict
 from .mixture import laplace_mixture
 from .padding import pad_amounts, pad_to_multiple_of_8, unpad
@@ -35,6 +35,9 @@ __all__ = [
     "read_safetensors",
     "read_state_dict",
     "remap_sea_raft",
+    "sea_raft_weights",
     "unpad",
+    "variant_label",
+    "variant_of",
     "write_safetensors",
 ]

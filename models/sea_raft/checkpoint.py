@@ -1,9 +1,12 @@
-"""Loading released Sea-RAFT weights: the ``.pth`` of the SEA-RAFT release and HF ``model.safetensors``.
+"""Loading Sea-RAFT weights: the ``.pth`` of the SEA-RAFT release, HF ``model.safetensors``, and this
+project's ``{'config', 'state_dict'}`` files of other widths (``models.checkpoint_format``).
 
 ``remap_sea_raft`` is pure (state dict in, state dict out) and strict: it folds the ``bn3`` /
 ``downsample.1`` BatchNorm alias, strips a DDP ``module.`` prefix and names every missing, unexpected
-or mis-shaped key. ``load_sea_raft`` reads a file, detects S vs M from the trunk depths, builds the
-model and loads it strictly. Nothing is downloaded.
+or mis-shaped key. ``sea_raft_weights`` is the one path from a loaded file to (configuration, state
+dict): the config entry, or S vs M detected from the trunk depths, checked against an asked variant.
+``load_sea_raft`` reads a file and builds the model on it; the exporter reads its own file (for the
+hash) and takes the same path. Nothing is downloaded.
 """
 
 from __future__ import annotations
@@ -14,13 +17,14 @@ from pathlib import Path
 import torch
 from torch import Tensor
 
+from mvoformer.models import checkpoint_format as fmt
 from mvoformer.models.checkpoint_error import CheckpointError, WeightsFileError
 from mvoformer.models.sampling import Sampler
 from mvoformer.models.state_dict import diff_state_dict
 from mvoformer.models.weights_file import (WRAPPERS, describe_weights, load_weights_file,
                                            strip_module_prefix)
 
-from .config import TRUNK_BLOCKS, SeaRAFTConfig, Variant, parse_variant
+from .config import TRUNK_BLOCKS, SeaRAFTConfig, Variant, parse_variant, variant_label, variant_of
 from .layout import alias_pairs, model_layout, official_layout
 from .raft import SeaRAFT
 
@@ -110,10 +114,48 @@ def _dtype_ok(key: str, value: Tensor) -> bool:
 
 
 def _config_name(config: SeaRAFTConfig) -> str:
-    for variant in (Variant.S, Variant.M, Variant.L):
-        if config == SeaRAFTConfig.for_variant(variant):
-            return f"variant {variant.value}"
+    variant = variant_of(config)
+    if variant is not None:
+        return f"variant {variant.value}"
     return f"the given config (trunk {config.trunk_blocks}, dim {config.dim})"
+
+
+def sea_raft_weights(obj: object, variant: Variant | str | None = None,
+                     option: str = "variant") -> tuple[SeaRAFTConfig, dict[str, Tensor]]:
+    """The configuration and the ``SeaRAFT(config)`` state dict (checked strictly) of a loaded file.
+
+    Accepted: a released state dict (S or M read from the trunk; ``variant`` S, M or L insists, L being
+    M's weights run for 12 iterations), also inside a training-checkpoint dict; this project's
+    ``{'config', 'state_dict'}`` of any widths, which an asked ``variant`` must equal.
+    option: how the caller names its variant setting in the mismatch message (e.g. "--sea-raft-variant").
+    Raises CheckpointError without a file name (the caller adds its own), ValueError for an unknown variant.
+    """
+    asked = None if variant is None else parse_variant(variant)
+    if isinstance(obj, Mapping) and fmt.CONFIG_KEY in obj and isinstance(obj.get(fmt.STATE_DICT_KEY), Mapping):
+        config = fmt.dataclass_from_dict(SeaRAFTConfig, obj[fmt.CONFIG_KEY], "its config entry")
+        if asked is not None and config != SeaRAFTConfig.for_variant(asked):
+            raise CheckpointError(f"holds a Sea-RAFT of its own config ({variant_label(config)}), "
+                                  f"{option} {asked.value} was asked")
+        return config, remap_sea_raft(obj[fmt.STATE_DICT_KEY], config)
+    state = unwrap_state_dict(obj)
+    if state is None:
+        raise CheckpointError(f"not a Sea-RAFT checkpoint: it looks like {describe(obj)}")
+    found = detect_variant(state)
+    if asked is not None and TRUNK_BLOCKS[asked] != TRUNK_BLOCKS[found]:
+        hint = " (L runs M weights for 12 iterations)" if asked is Variant.L else ""
+        raise CheckpointError(f"holds variant {found.value} weights, {option} {asked.value} was asked{hint}")
+    config = SeaRAFTConfig.for_variant(asked or found)
+    return config, remap_sea_raft(state, config)
+
+
+def _read(path: Path) -> object:
+    """The object in a Sea-RAFT file: FileNotFoundError if there is none, CheckpointError if unreadable."""
+    if not path.is_file():
+        raise FileNotFoundError(f"Sea-RAFT checkpoint {path} does not exist")
+    try:
+        return load_weights_file(path)
+    except WeightsFileError as e:
+        raise CheckpointError(f"{path.name}: {e.reason}") from None
 
 
 def read_state_dict(path: str | Path) -> dict[str, Tensor]:
@@ -123,15 +165,10 @@ def read_state_dict(path: str | Path) -> dict[str, Tensor]:
     Raises FileNotFoundError, or CheckpointError saying what the file looks like instead.
     """
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"Sea-RAFT checkpoint {path} does not exist")
-    try:
-        obj = load_weights_file(path)
-    except WeightsFileError as e:
-        raise CheckpointError(f"{path.name}: {e.reason}") from None
+    obj = _read(path)
     state = unwrap_state_dict(obj)
     if state is None:
-        raise CheckpointError(f"{path.name} is not a Sea-RAFT checkpoint: it looks like {describe(obj)}")
+        raise CheckpointError(f"{path.name}: not a Sea-RAFT checkpoint: it looks like {describe(obj)}")
     return state
 
 
@@ -142,19 +179,18 @@ def load_sea_raft(
     sampler: Sampler | str = Sampler.GRID,
     option: str = "variant",
 ) -> SeaRAFT:
-    """Build Sea-RAFT for the file's weights and load them strictly; returned in eval mode.
+    """Build Sea-RAFT for the file's weights (``sea_raft_weights``) and load them strictly; in eval mode.
 
     variant: None to take the detected one (S or M); S, M or L to insist (L = M weights, 12 iterations).
     option: how the caller names its variant setting in the mismatch message (e.g. "--sea-raft-variant").
+    Raises FileNotFoundError, or CheckpointError starting with the file's name.
     """
     path = Path(path)
-    state_dict = read_state_dict(path)
-    found = detect_variant(state_dict)
-    asked = None if variant is None else parse_variant(variant)
-    if asked is not None and TRUNK_BLOCKS[asked] != TRUNK_BLOCKS[found]:
-        hint = " (L runs M weights for 12 iterations)" if asked is Variant.L else ""
-        raise CheckpointError(f"{path.name} holds variant {found.value} weights, {option} {asked.value} was asked{hint}")
-    config = SeaRAFTConfig.for_variant(asked or found)
+    obj = _read(path)
+    try:
+        config, state = sea_raft_weights(obj, variant, option)
+    except CheckpointError as error:
+        raise CheckpointError(f"{path.name}: {error}") from None
     model = SeaRAFT(config, sampler=sampler)
-    model.load_state_dict(remap_sea_raft(state_dict, config), strict=True)
+    model.load_state_dict(state, strict=True)
     return model.eval()

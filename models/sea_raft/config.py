@@ -93,3 +93,17 @@ class SeaRAFTConfig:
     def corr_channels(self) -> int:
         """Channels of the correlation lookup: levels * (2r + 1)^2 (324 released)."""
         return self.corr_levels * self.window**2
+
+
+CUSTOM = "custom"  # the variant label of a configuration that is no released one
+
+
+def variant_of(config: SeaRAFTConfig) -> Variant | None:
+    """The released variant whose configuration ``config`` is exactly, or None (other widths)."""
+    return next((v for v in Variant if config == SeaRAFTConfig.for_variant(v)), None)
+
+
+def variant_label(config: SeaRAFTConfig) -> str:
+    """"S", "M", "L", or "custom" for other widths: how manifests and messages name a configuration."""
+    variant = variant_of(config)
+    return CUSTOM if variant is None else variant.value

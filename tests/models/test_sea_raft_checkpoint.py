@@ -133,7 +133,7 @@ def test_variant_mismatch_message(tmp_path, s_weights):
     torch.save(s_weights, pth)
     with pytest.raises(CheckpointError) as e:
         load_sea_raft(pth, "M", option="--sea-raft-variant")
-    assert str(e.value) == "SEA-RAFT.pth holds variant S weights, --sea-raft-variant M was asked"
+    assert str(e.value) == "SEA-RAFT.pth: holds variant S weights, --sea-raft-variant M was asked"
     with pytest.raises(CheckpointError, match="variant S weights, variant L was asked .L runs M weights"):
         load_sea_raft(pth, "L")
     with pytest.raises(ValueError, match="'XS'"):
@@ -153,14 +153,31 @@ def test_training_checkpoint_dict_is_unwrapped(tmp_path, s_weights):
     assert load_sea_raft(pth).config == S
 
 
+def test_own_config_files_load_by_the_same_path_as_the_exporter(tmp_path, official_tiny):
+    from mvoformer.models.checkpoint_format import config_to_dict
+
+    path = tmp_path / "sea_raft_tiny.pth"
+    torch.save({"config": config_to_dict(TINY), "state_dict": official_tiny}, path)
+    model = load_sea_raft(path)
+    assert model.config == TINY
+    reference = load_into(TINY, official_tiny).state_dict()
+    assert all(torch.equal(v, reference[k]) for k, v in model.state_dict().items())
+    with pytest.raises(CheckpointError, match=r"sea_raft_tiny.pth: holds a Sea-RAFT of its own config \(custom\), "
+                                              r"variant S was asked"):
+        load_sea_raft(path, "S")
+    torch.save({"config": {"width": 3}, "state_dict": official_tiny}, path)
+    with pytest.raises(CheckpointError, match="sea_raft_tiny.pth: its config entry: unknown SeaRAFTConfig fields: width"):
+        load_sea_raft(path)
+
+
 def test_foreign_files_say_what_they_look_like(tmp_path):
     mvo = tmp_path / "MVOFormer.pth"
     torch.save({"epoch": 1, "model_state": {"fp_transformer.level_embed": torch.zeros(4, 256)}}, mvo)
-    with pytest.raises(CheckpointError, match=r"MVOFormer\.pth is not a Sea-RAFT checkpoint: .*training checkpoint.*MVOFormer"):
+    with pytest.raises(CheckpointError, match=r"MVOFormer\.pth: not a Sea-RAFT checkpoint: .*training checkpoint.*MVOFormer"):
         load_sea_raft(mvo)
     dino = tmp_path / "dinov3_vits16.pth"
     torch.save({"cls_token": torch.zeros(1, 1, 384), "blocks.0.attn.qkv.weight": torch.zeros(1152, 384)}, dino)
-    with pytest.raises(CheckpointError, match="dinov3_vits16.pth is not a Sea-RAFT checkpoint: it looks like a DINOv3"):
+    with pytest.raises(CheckpointError, match="dinov3_vits16.pth: not a Sea-RAFT checkpoint: it looks like a DINOv3"):
         load_sea_raft(dino)
     junk = tmp_path / "junk.pth"
     junk.write_bytes(b"not a checkpoint at all")

@@ -1,6 +1,6 @@
 """Reading a weights file, the one way every loader of the project does it.
 
-``.safetensors`` through our own reader; anything else with ``torch.load(weights_only=True)`` (never
+``.safetensors`` with the ``safetensors`` package (its own format, no code to run); anything else with ``torch.load(weights_only=True)`` (never
 unpickling code), with numpy scalars allowed because training scripts often store ``best_result`` or
 ``epoch`` as numpy numbers beside the weights. Failures are one ``WeightsFileError`` whose ``reason``
 is a short line, so each loader can name the file and its role in its own message.
@@ -17,13 +17,13 @@ import os
 from collections.abc import Mapping
 from pathlib import Path
 
+import safetensors.torch
 import torch
+from safetensors import SafetensorError
 from torch import Tensor
 
 from mvoformer.models.checkpoint_error import WeightsFileError
-from mvoformer.models.safetensors_io import SafetensorsError, read_safetensors
 from mvoformer.models.state_dict import listing
-
 
 MODULE_PREFIX = "module."  # (Distributed)DataParallel's
 WRAPPERS = ("model_state", "state_dict")  # keys of training-checkpoint dicts that hold the state dict
@@ -54,9 +54,9 @@ def load_weights_file(path: str | os.PathLike) -> object:
         raise WeightsFileError(path, "no such file")
     if path.suffix == ".safetensors":
         try:
-            return read_safetensors(path)[0]
-        except SafetensorsError as error:
-            raise WeightsFileError(path, f"not a readable checkpoint ({str(error).removeprefix(path.name + ': ')})"
+            return safetensors.torch.load_file(path, device="cpu")
+        except SafetensorError as error:  # a bad header or bad offsets: the package's message, on one line
+            raise WeightsFileError(path, f"not a readable checkpoint (not valid safetensors: {_first_line(error)})"
                                    ) from None
     try:
         with torch.serialization.safe_globals(_numpy_scalar_globals()):

@@ -13,11 +13,9 @@ from .layout import model_layout, official_layout, parameter_count, random_offic
 from .mixture import laplace_mixture
 from .padding import pad_amounts, pad_to_multiple_of_8, unpad
 from .raft import SeaRAFT
-from mvoformer.models.safetensors_io import SafetensorsError, read_safetensors, write_safetensors
 
 __all__ = [
     "CheckpointError",
-    "SafetensorsError",
     "Sampler",
     "SeaRAFT",
     "SeaRAFTConfig",
@@ -32,12 +30,10 @@ __all__ = [
     "parameter_count",
     "parse_variant",
     "random_official_state_dict",
-    "read_safetensors",
     "read_state_dict",
     "remap_sea_raft",
     "sea_raft_weights",
     "unpad",
     "variant_label",
     "variant_of",
-    "write_safetensors",
 ]

@@ -6,6 +6,9 @@ torch = pytest.importorskip("torch")
 
 from mvoformer.models import checkpoint_error  # noqa: E402
 from mvoformer.models.state_dict import StateDictDiff, diff_state_dict, listing  # noqa: E402
+from mvoformer.models.weights_file import WeightsFileError, load_weights_file  # noqa: E402
+
+save_file = pytest.importorskip("safetensors.torch").save_file
 
 
 def test_every_loader_raises_one_checkpoint_error():
@@ -71,3 +74,41 @@ def test_full_means_dinov3_weights_never_the_semantic_block_alone():
     assert detect_configuration(stage1, dinov3_given=True) is Configuration.FULL
     full = {**stage1, "dinov3.dinov3.cls_token": torch.zeros(1, 1, 16)}
     assert holds_dinov3(full) and detect_configuration(full) is Configuration.FULL
+
+
+def test_safetensors_files_read_back_every_dtype(tmp_path):
+    g = torch.Generator().manual_seed(0)
+    tensors = {
+        "f32": torch.randn(3, 4, generator=g),
+        "f16": torch.randn(5, generator=g).half(),
+        "bf16": torch.randn(2, 3, generator=g).bfloat16(),
+        "f64": torch.randn(2, generator=g).double(),
+        "i64_scalar": torch.tensor(12345678901),
+        "i32": torch.arange(6, dtype=torch.int32).view(2, 3),
+        "u8": torch.arange(7, dtype=torch.uint8),
+        "bool": torch.tensor([True, False, True]),
+        "empty": torch.zeros(0, 4),
+        "strided": torch.randn(4, 6, generator=g)[:, ::2].contiguous(),  # the package writes contiguous tensors
+    }
+    path = tmp_path / "x.safetensors"
+    save_file(tensors, path, metadata={"format": "pt"})
+    back = load_weights_file(path)
+    assert set(back) == set(tensors)  # the file's order is the package's (by dtype), loaders do not rely on it
+    for k, v in tensors.items():
+        assert back[k].dtype == v.dtype and back[k].shape == v.shape and torch.equal(back[k], v), k
+
+
+@pytest.mark.parametrize("damage", [
+    lambda raw: raw[:-4],  # truncated data: the offsets point past the end
+    lambda raw: raw[:8] + b"x" + raw[9:],  # the header is no JSON
+    lambda raw: (10**9).to_bytes(8, "little") + raw[8:],  # a header length larger than the file
+    lambda raw: raw[:3],  # no header at all
+], ids=["truncated", "bad-json", "bad-length", "short"])
+def test_a_malformed_safetensors_file_is_one_line_naming_it(tmp_path, damage):
+    path = tmp_path / "x.safetensors"
+    save_file({"a": torch.zeros(4)}, path)
+    path.write_bytes(damage(path.read_bytes()))
+    with pytest.raises(WeightsFileError, match=r"x\.safetensors: not a readable checkpoint \(not valid safetensors: ") as info:
+        load_weights_file(path)
+    assert "\n" not in str(info.value) and isinstance(info.value, checkpoint_error.CheckpointError)
+    assert info.value.reason.startswith("not a readable checkpoint")

@@ -1,12 +1,11 @@
 """Strict loading: Meta's .pth layout, the copy nested in MVOFormer.pth, the HF layout, and clear refusals."""
 
-import json
-import struct
 from dataclasses import replace
 
 import pytest
 
 torch = pytest.importorskip("torch")
+save_file = pytest.importorskip("safetensors.torch").save_file
 
 from mvoformer.models.dinov3 import (VITS16, VITS16PLUS, CheckpointError, detect_variant,  # noqa: E402
                                      extract_dinov3, load_dinov3, official_layout, random_state_dict, remap_dinov3)
@@ -47,17 +46,6 @@ def to_hf(state, config):
             for kind in ("weight", "bias"):
                 hf[f"{L}mlp.{theirs}.{kind}"] = state[f"{b}mlp.{ours}.{kind}"]
     return hf
-
-
-def write_safetensors(path, tensors):
-    header, chunks, offset = {}, [], 0
-    for name, t in tensors.items():
-        raw = t.contiguous().numpy().tobytes()
-        header[name] = {"dtype": "F32", "shape": list(t.shape), "data_offsets": [offset, offset + len(raw)]}
-        chunks.append(raw)
-        offset += len(raw)
-    blob = json.dumps(header).encode()
-    path.write_bytes(struct.pack("<Q", len(blob)) + blob + b"".join(chunks))
 
 
 def assert_loaded(model, state):
@@ -162,7 +150,7 @@ def test_hf_layout_converts_to_the_same_model(config, tmp_path):
             assert torch.equal(remapped[key], expected)
         else:
             assert torch.equal(remapped[key], value), key
-    write_safetensors(tmp_path / "model.safetensors", hf)
+    save_file({k: v.contiguous() for k, v in hf.items()}, tmp_path / "model.safetensors")
     x = torch.randn(1, 3, 32, 64)
     with torch.no_grad():
         ours = load_dinov3(tmp_path / "model.safetensors", config=config).forward_features(x)
@@ -179,5 +167,5 @@ def test_unreadable_files_are_named(tmp_path):
     with pytest.raises(CheckpointError, match="list.pth: holds a list, not a state dict"):
         load_dinov3(tmp_path / "list.pth")
     (tmp_path / "short.safetensors").write_bytes(b"\x01")
-    with pytest.raises(CheckpointError, match="short.safetensors: not a readable checkpoint \\(not a safetensors file"):
+    with pytest.raises(CheckpointError, match=r"short.safetensors: not a readable checkpoint \(not valid safetensors: (?i:.*header)"):
         load_dinov3(tmp_path / "short.safetensors")

@@ -2,10 +2,10 @@
 
 import pytest
 import torch
+from safetensors.torch import save_file
 
 from mvoformer.models.sea_raft import (
     CheckpointError,
-    SafetensorsError,
     SeaRAFT,
     SeaRAFTConfig,
     Variant,
@@ -13,9 +13,7 @@ from mvoformer.models.sea_raft import (
     load_sea_raft,
     official_layout,
     random_official_state_dict,
-    read_safetensors,
     remap_sea_raft,
-    write_safetensors,
 )
 
 TINY = SeaRAFTConfig(trunk_blocks=(2, 1, 2), initial_dim=8, block_dims=(12, 16, 20), dim=8, radius=2,
@@ -121,7 +119,7 @@ def test_load_pth_and_hf_safetensors_give_the_same_model(tmp_path, s_weights):
     pth = tmp_path / "Tartan-C-T-TSKH-kitti432x960-S.pth"
     torch.save(s_weights, pth)
     st = tmp_path / "model.safetensors"
-    write_safetensors(st, {k: v for k, v in s_weights.items() if ".downsample.1." not in k})  # HF keeps bn3
+    save_file({k: v for k, v in s_weights.items() if ".downsample.1." not in k}, st)  # HF keeps bn3
     a, b = load_sea_raft(pth), load_sea_raft(st, "S")
     assert a.config == b.config == S and not a.training
     sa, sb = a.state_dict(), b.state_dict()
@@ -142,7 +140,7 @@ def test_variant_mismatch_message(tmp_path, s_weights):
 
 def test_m_weights_load_as_l(tmp_path):
     st = tmp_path / "m.safetensors"
-    write_safetensors(st, zeros_official(M))
+    save_file(zeros_official(M), st)
     model = load_sea_raft(st, "L")
     assert model.config == SeaRAFTConfig.for_variant("L") and model.config.iterations == 12
 
@@ -185,41 +183,8 @@ def test_foreign_files_say_what_they_look_like(tmp_path):
         load_sea_raft(junk)
     bad = tmp_path / "bad.safetensors"
     bad.write_bytes(b"\x08\x00\x00\x00\x00\x00\x00\x00{broken}")
-    with pytest.raises(CheckpointError, match="bad.safetensors: not a readable checkpoint \\(safetensors header is not JSON"):
+    with pytest.raises(CheckpointError, match=r"bad.safetensors: not a readable checkpoint \(not valid safetensors: (?i:.*header)"):
         load_sea_raft(bad)
     with pytest.raises(FileNotFoundError, match="absent.pth"):
         load_sea_raft(tmp_path / "absent.pth")
 
-
-def test_safetensors_round_trip(tmp_path):
-    g = torch.Generator().manual_seed(0)
-    tensors = {
-        "f32": torch.randn(3, 4, generator=g),
-        "f16": torch.randn(5, generator=g).half(),
-        "bf16": torch.randn(2, 3, generator=g).bfloat16(),
-        "f64": torch.randn(2, generator=g).double(),
-        "i64_scalar": torch.tensor(12345678901),
-        "i32": torch.arange(6, dtype=torch.int32).view(2, 3),
-        "u8": torch.arange(7, dtype=torch.uint8),
-        "bool": torch.tensor([True, False, True]),
-        "empty": torch.zeros(0, 4),
-        "strided": torch.randn(4, 6, generator=g)[:, ::2],
-    }
-    path = tmp_path / "x.safetensors"
-    write_safetensors(path, tensors, metadata={"format": "pt"})
-    raw = path.read_bytes()
-    header_len = int.from_bytes(raw[:8], "little")
-    assert header_len % 8 == 0 and raw[8:9] == b"{"
-    back, meta = read_safetensors(path)
-    assert meta == {"format": "pt"} and list(back) == list(tensors)
-    for k, v in tensors.items():
-        assert back[k].dtype == v.dtype and back[k].shape == v.shape and torch.equal(back[k], v), k
-
-
-def test_safetensors_bad_offsets_are_named(tmp_path):
-    path = tmp_path / "x.safetensors"
-    write_safetensors(path, {"a": torch.zeros(4)})
-    raw = bytearray(path.read_bytes())
-    path.write_bytes(bytes(raw[:-4]))  # truncated data
-    with pytest.raises(SafetensorsError, match=r"x\.safetensors: tensor 'a' .* bad data_offsets"):
-        read_safetensors(path)

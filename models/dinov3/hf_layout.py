@@ -23,16 +23,14 @@ from .rope import rope_periods
 RELEASED_HEAD_DIM = 64
 RELEASED_ROPE_BASE = 100.0
 
-_RENAMES = [
-    (r"^embeddings\.cls_token$", "cls_token"),
-    (r"^embeddings\.register_tokens$", "storage_tokens"),
-    (r"^embeddings\.patch_embeddings\.", "patch_embed.proj."),
-    (r"^layer\.(\d+)\.norm([12])\.", r"blocks.\1.norm\2."),
-    (r"^layer\.(\d+)\.attention\.o_proj\.", r"blocks.\1.attn.proj."),
-    (r"^layer\.(\d+)\.layer_scale([12])\.lambda1$", r"blocks.\1.ls\2.gamma"),
-]
-_MLP = {"up_proj": "fc1", "down_proj": "fc2"}
-_SWIGLU = {"gate_proj": "w1", "up_proj": "w2", "down_proj": "w3"}
+# HF module -> Meta's, each naming a module and everything below it. Outside the blocks:
+_TOP = {"embeddings.cls_token": "cls_token", "embeddings.register_tokens": "storage_tokens",
+        "embeddings.patch_embeddings": "patch_embed.proj"}
+# Inside block i (layer.{i}. -> blocks.{i}.), the q/k/v projections aside (merged into one qkv):
+_BLOCK = {"norm1": "norm1", "norm2": "norm2", "attention.o_proj": "attn.proj",
+          "layer_scale1.lambda1": "ls1.gamma", "layer_scale2.lambda1": "ls2.gamma"}
+_MLP = {"mlp.up_proj": "mlp.fc1", "mlp.down_proj": "mlp.fc2"}
+_SWIGLU = {"mlp.gate_proj": "mlp.w1", "mlp.up_proj": "mlp.w2", "mlp.down_proj": "mlp.w3"}
 
 
 def is_hf_layout(state: dict[str, Tensor]) -> bool:
@@ -45,29 +43,31 @@ def from_hf(state: dict[str, Tensor], head_dim: int = RELEASED_HEAD_DIM,
     so that the strict layout check names them."""
     out: dict[str, Tensor] = {}
     blocks = sorted({int(m.group(1)) for k in state if (m := re.match(r"^layer\.(\d+)\.", k))})
-    gated = any(".mlp.gate_proj." in k for k in state)
+    block_parts = {**_BLOCK, **(_SWIGLU if any(".mlp.gate_proj." in k for k in state) else _MLP)}
     consumed: set[str] = set()
     for i in blocks:
         consumed |= _merge_qkv(state, i, out)
-        for hf, meta in (_SWIGLU if gated else _MLP).items():
-            for kind in ("weight", "bias"):
-                key = f"layer.{i}.mlp.{hf}.{kind}"
-                if key in state:
-                    out[f"blocks.{i}.mlp.{meta}.{kind}"] = state[key]
-                    consumed.add(key)
     for key, value in state.items():
         if key in consumed:
             continue
         if key == "embeddings.mask_token":
             out["mask_token"] = value.reshape(1, -1)  # HF (1, 1, C), Meta (1, C)
             continue
-        new = key
-        for pattern, replacement in _RENAMES:
-            new = re.sub(pattern, replacement, new)
-        out[new] = value
+        out[_meta_name(key, block_parts)] = value
     if "patch_embed.proj.weight" in out and "rope_embed.periods" not in out:
         out["rope_embed.periods"] = rope_periods(head_dim, rope_base)
     return out
+
+
+def _meta_name(key: str, block_parts: dict[str, str]) -> str:
+    """Meta's name of an HF key outside the q/k/v projections: the module it lies in (or is) renamed,
+    inside a block or at the top level; a key in no known module unchanged."""
+    block = re.match(r"^layer\.(\d+)\.", key)
+    modules, head, name = (block_parts, f"blocks.{block.group(1)}.", key[block.end():]) if block else (_TOP, "", key)
+    for hf, meta in modules.items():
+        if name == hf or name.startswith(hf + "."):
+            return head + meta + name[len(hf):]
+    return key
 
 
 def _merge_qkv(state: dict[str, Tensor], i: int, out: dict[str, Tensor]) -> set[str]:

@@ -27,7 +27,7 @@ from pathlib import Path
 import torch
 from torch import Tensor
 
-from mvoformer.models.checkpoint_error import CheckpointError, WeightsFileError
+from mvoformer.models.checkpoint_error import CheckpointError
 from mvoformer.models.state_dict import StateDictDiff, diff_state_dict, listing
 from mvoformer.models.weights_file import describe_weights, load_weights_file, sha256_file, strip_module_prefix
 from mvoformer.models.mvoformer.config import MVOFormerConfig
@@ -99,13 +99,8 @@ def _read(source) -> tuple[object, str | None, str]:
     if not isinstance(source, (str, os.PathLike)):
         return source, None, "<state dict>"
     path = Path(source)
-    if not path.is_file():
-        raise CheckpointError(f"checkpoint file not found: {path}")
-    try:
-        obj = load_weights_file(path)
-    except WeightsFileError as error:
-        raise CheckpointError(str(error)) from None
-    return obj, sha256_file(path), str(path)
+    # A WeightsFileError is a CheckpointError already: "<path>: no such file" or "... not a readable checkpoint"
+    return load_weights_file(path), sha256_file(path), str(path)
 
 
 def _state_dict(obj: object, source: str) -> dict[str, Tensor]:

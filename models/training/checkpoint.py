@@ -69,8 +69,6 @@ def build_payload(model_state: Mapping[str, Tensor], config: MVOFormerConfig, **
 def load_checkpoint(path: str | os.PathLike) -> dict[str, Any]:
     """The whole checkpoint dict (``weights_only=True``), checked to be ours."""
     path = Path(path)
-    if not path.is_file():
-        raise TrainingCheckpointError(f"{path}: no such checkpoint file")
     try:
         obj = load_weights_file(path)
     except WeightsFileError as error:

@@ -59,8 +59,6 @@ def load_resnet_weights(network: PoseNetwork, path: str | Path) -> int:
     ``pretrained=True``, then conv1 replaced by a new 4-channel conv). conv1, ``fc.*`` and
     ``num_batches_tracked`` are skipped; every other tensor must match. Returns the number loaded."""
     path = Path(path)
-    if not path.is_file():
-        raise CheckpointError(f"resnet_weights: no such file '{path}'")
     try:
         state = load_weights_file(path)
     except WeightsFileError as error:

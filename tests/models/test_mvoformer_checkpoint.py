@@ -168,7 +168,7 @@ def test_native_state_dict_is_recognised():
 
 
 def test_bad_files(tmp_path):
-    one_line_error(tmp_path / "absent.pth", "not found")
+    one_line_error(tmp_path / "absent.pth", "absent.pth: no such file")
     junk = tmp_path / "junk.pth"
     junk.write_bytes(b"not a checkpoint")
     one_line_error(junk, "junk.pth: not a readable checkpoint")

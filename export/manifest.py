@@ -12,8 +12,8 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from mvoformer.models.checkpoint_format import config_to_dict
 from mvoformer.export.sources import ExportModels
+from mvoformer.models.checkpoint_format import config_to_dict
 from mvoformer.models.dinov3 import IMAGENET_MEAN, IMAGENET_STD, resize_policy
 from mvoformer.runtime.contract import (MANIFEST_FORMAT, MANIFEST_NAME, MANIFEST_VERSION, MOTION_FRAME, OPSET,
                                         Graph)

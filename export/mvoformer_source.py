@@ -11,8 +11,8 @@ from pathlib import Path
 
 from torch import Tensor
 
-from mvoformer.models import checkpoint_format as fmt
 from mvoformer.export.files import CheckpointFile, SourceError, read_checkpoint
+from mvoformer.models import checkpoint_format as fmt
 from mvoformer.models.dinov3 import DINOv3Config
 from mvoformer.models.mvoformer import MVOFormerConfig, PoseNetwork, load_mvoformer_state
 from mvoformer.models.mvoformer.checkpoint import CheckpointError as MVOCheckpointError

@@ -1,9 +1,10 @@
 """Reading a weights file, the one way every loader of the project does it.
 
-``.safetensors`` with the ``safetensors`` package (its own format, no code to run); anything else with ``torch.load(weights_only=True)`` (never
-unpickling code), with numpy scalars allowed because training scripts often store ``best_result`` or
-``epoch`` as numpy numbers beside the weights. Failures are one ``WeightsFileError`` whose ``reason``
-is a short line, so each loader can name the file and its role in its own message.
+``.safetensors`` with the ``safetensors`` package (a format that holds no code); anything else with
+``torch.load(weights_only=True)`` (never unpickling code), with numpy scalars allowed because training
+scripts often store ``best_result`` or ``epoch`` as numpy numbers beside the weights. Failures are one
+``WeightsFileError`` whose ``reason`` is a short line, so each loader can name the file and its role in
+its own message.
 
 Also what every loader does with the object next: ``strip_module_prefix`` (a DDP-wrapped save) and
 ``describe_weights`` (which other model's weights a wrong file holds, for the loader's error message);

@@ -1,8 +1,8 @@
 """The MVOFormer network: flow-intrinsics encoder, iterative pose decoder, motion-semantic block.
 
 Reading order: config -> resnet, position, ms_deform_attn -> encoder -> attention, motion_semantic ->
-decoder -> heads -> network; layout and checkpoint for the official weights; warp and losses for
-training. DINOv3 is not here: the network takes its tokens as inputs.
+decoder -> heads -> network; layout, configuration (full or flow-only) and checkpoint for the official
+weights; warp and losses for training. DINOv3 is not here: the network takes its tokens as inputs.
 """
 
 from mvoformer.models.mvoformer.checkpoint import CheckpointError, MVOFormerCheckpoint, load_mvoformer_state

@@ -28,11 +28,11 @@ import torch
 from torch import Tensor
 
 from mvoformer.models.checkpoint_error import CheckpointError
-from mvoformer.models.state_dict import StateDictDiff, diff_state_dict, listing
-from mvoformer.models.weights_file import describe_weights, load_weights_file, sha256_file, strip_module_prefix
 from mvoformer.models.mvoformer.config import MVOFormerConfig
 from mvoformer.models.mvoformer.configuration import detect_configuration, holds_semantic_block
 from mvoformer.models.mvoformer.layout import DINOV3_PREFIX, official_layout, semantic_block_prefixes
+from mvoformer.models.state_dict import StateDictDiff, diff_state_dict, listing
+from mvoformer.models.weights_file import describe_weights, load_weights_file, sha256_file, strip_module_prefix
 from mvoformer.runtime.contract import Configuration
 
 __all__ = ["CheckpointError", "MVOFormerCheckpoint", "load_mvoformer_state", "official_to_network_key",

@@ -21,8 +21,7 @@ from mvoformer.models import checkpoint_format as fmt
 from mvoformer.models.checkpoint_error import CheckpointError, WeightsFileError
 from mvoformer.models.sampling import Sampler
 from mvoformer.models.state_dict import diff_state_dict
-from mvoformer.models.weights_file import (WRAPPERS, describe_weights, load_weights_file,
-                                           strip_module_prefix)
+from mvoformer.models.weights_file import WRAPPERS, describe_weights, load_weights_file, strip_module_prefix
 
 from .config import TRUNK_BLOCKS, SeaRAFTConfig, Variant, parse_variant, variant_label, variant_of
 from .layout import alias_pairs, model_layout, official_layout

@@ -40,8 +40,8 @@ from torch import Tensor
 
 from mvoformer.models.checkpoint_error import ConfigError, TrainingCheckpointError, WeightsFileError
 from mvoformer.models.checkpoint_format import config_from_checkpoint, training_checkpoint
-from mvoformer.models.weights_file import load_weights_file
 from mvoformer.models.mvoformer.config import MVOFormerConfig
+from mvoformer.models.weights_file import load_weights_file
 
 FORMAT = "mvoformer-train"
 VERSION = 1

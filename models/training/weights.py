@@ -35,7 +35,7 @@ def read_initial_state(path: str | Path) -> tuple[dict[str, Tensor], str]:
             checkpoint = load_mvoformer_state(path)
         except CheckpointError as error:
             raise CheckpointError(f"init_from: neither a training checkpoint of ours ({ours}) nor an official "
-                             f"MVOFormer file ({error})") from None
+                                  f"MVOFormer file ({error})") from None
     return checkpoint.network_state, f"{path} (official {checkpoint.configuration.value})"
 
 

@@ -22,6 +22,7 @@ from mvoformer.export import onnx_io
 from mvoformer.export.parity import Parity, parity
 from mvoformer.export.registry import GraphSpec, graph_specs, make_examples
 from mvoformer.export.sources import ExportModels, sha256_file
+from mvoformer.models.state_dict import listing
 from mvoformer.runtime.contract import GRAPH_FILES, MANIFEST_NAME, Graph
 from mvoformer.runtime.providers import Device, create_session
 
@@ -68,8 +69,7 @@ def check_output_dir(out: Path, force: bool) -> None:
     if out.is_dir() and not force:
         present = sorted(p.name for p in out.iterdir())
         if present:
-            shown = ", ".join(present[:4]) + (f" (+{len(present) - 4} more)" if len(present) > 4 else "")
-            raise ExportError(f"--out {out} is not empty ({shown}): pass --force to export into it")
+            raise ExportError(f"--out {out} is not empty ({listing(present)}): pass --force to export into it")
 
 
 def install_model_dir(staging: Path, out: Path) -> None:

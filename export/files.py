@@ -6,9 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-
-from mvoformer.models.weights_file import WeightsFileError, load_weights_file
-from mvoformer.runtime.model_dir import sha256_file
+from mvoformer.models.weights_file import WeightsFileError, load_weights_file, sha256_file
 
 
 class SourceError(ValueError):
@@ -33,7 +31,3 @@ def read_checkpoint(path: str | Path, option: str) -> tuple[object, CheckpointFi
     except WeightsFileError as error:
         raise SourceError(f"{option} {path}: {error.reason}") from None
     return obj, CheckpointFile(option, path, sha256_file(path))
-
-
-def listing(keys: list[str], limit: int = 4) -> str:
-    return ", ".join(keys[:limit]) + (f" (+{len(keys) - limit} more)" if len(keys) > limit else "")

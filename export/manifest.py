@@ -11,8 +11,8 @@ import json
 from pathlib import Path
 from typing import Any
 
-from mvoformer.export.checkpoint_format import config_to_dict
 from mvoformer.export.sources import ExportModels
+from mvoformer.models.checkpoint_format import config_to_dict
 from mvoformer.models.dinov3 import IMAGENET_MEAN, IMAGENET_STD, resize_policy
 from mvoformer.runtime.contract import (MANIFEST_FORMAT, MANIFEST_NAME, MANIFEST_VERSION, MOTION_FRAME, OPSET,
                                         Graph)

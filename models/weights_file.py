@@ -1,34 +1,33 @@
 """Reading a weights file, the one way every loader of the project does it.
 
-``.safetensors`` through our own reader; anything else with ``torch.load(weights_only=True)`` (never
-unpickling code), with numpy scalars allowed because training scripts often store ``best_result`` or
-``epoch`` as numpy numbers beside the weights. Failures are one ``WeightsFileError`` whose ``reason``
-is a short line, so each loader can name the file and its role in its own message.
+``.safetensors`` with the ``safetensors`` package (a format that holds no code); anything else with
+``torch.load(weights_only=True)`` (never unpickling code), with numpy scalars allowed because training
+scripts often store ``best_result`` or ``epoch`` as numpy numbers beside the weights. Failures are one
+``WeightsFileError`` whose ``reason`` is a short line, so each loader can name the file and its role in
+its own message.
 
 Also what every loader does with the object next: ``strip_module_prefix`` (a DDP-wrapped save) and
-``describe_weights`` (which other model's weights a wrong file holds, for the loader's error message).
+``describe_weights`` (which other model's weights a wrong file holds, for the loader's error message);
+and ``sha256_file``, the hash a loaded checkpoint is recorded with.
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
 from collections.abc import Mapping
 from pathlib import Path
 
+import safetensors.torch
 import torch
+from safetensors import SafetensorError
 from torch import Tensor
 
-from mvoformer.models.safetensors_io import SafetensorsError, read_safetensors
-
+from mvoformer.models.checkpoint_error import WeightsFileError
+from mvoformer.models.state_dict import listing
 
 MODULE_PREFIX = "module."  # (Distributed)DataParallel's
 WRAPPERS = ("model_state", "state_dict")  # keys of training-checkpoint dicts that hold the state dict
-
-
-class WeightsFileError(ValueError):
-    def __init__(self, path: Path, reason: str):
-        super().__init__(f"{path}: {reason}")
-        self.path, self.reason = path, reason
 
 
 def _numpy_scalar_globals() -> list:
@@ -56,9 +55,9 @@ def load_weights_file(path: str | os.PathLike) -> object:
         raise WeightsFileError(path, "no such file")
     if path.suffix == ".safetensors":
         try:
-            return read_safetensors(path)[0]
-        except SafetensorsError as error:
-            raise WeightsFileError(path, f"not a readable checkpoint ({str(error).removeprefix(path.name + ': ')})"
+            return safetensors.torch.load_file(path, device="cpu")
+        except SafetensorError as error:  # a bad header or bad offsets: the package's message, on one line
+            raise WeightsFileError(path, f"not a readable checkpoint (not valid safetensors: {_first_line(error)})"
                                    ) from None
     try:
         with torch.serialization.safe_globals(_numpy_scalar_globals()):
@@ -67,15 +66,21 @@ def load_weights_file(path: str | os.PathLike) -> object:
         raise WeightsFileError(path, f"not a readable checkpoint ({_first_line(error)})") from None
 
 
+def sha256_file(path: str | os.PathLike) -> str:
+    """The file's sha256 (hex), read in 1 MiB blocks: checkpoints are hundreds of MB. The export's manifest
+    records it; the runtime checks its own graph files with its own copy, being torch-free."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        while block := f.read(1 << 20):
+            digest.update(block)
+    return digest.hexdigest()
+
+
 def strip_module_prefix(state: Mapping[str, object]) -> dict[str, object]:
     """``state`` without the ``module.`` prefix when every key carries it (a DDP-wrapped save); else a copy."""
     if state and all(isinstance(k, str) and k.startswith(MODULE_PREFIX) for k in state):
         return {k[len(MODULE_PREFIX):]: v for k, v in state.items()}
     return dict(state)
-
-
-def _listing(keys: list[str], limit: int) -> str:
-    return ", ".join(keys[:limit]) + (f" (+{len(keys) - limit} more)" if len(keys) > limit else "")
 
 
 def describe_weights(obj: object, wanted: str) -> str:
@@ -96,10 +101,10 @@ def describe_weights(obj: object, wanted: str) -> str:
     inner = next((obj[k] for k in WRAPPERS if isinstance(obj.get(k), Mapping)), None)
     if inner is not None:
         inside = describe_weights(inner, wanted)
-        return f"a training checkpoint dict (keys: {_listing(keys, 6)}); its state dict is {inside}"
+        return f"a training checkpoint dict (keys: {listing(keys, 6)}); its state dict is {inside}"
     non_tensors = [k for k, v in zip(keys, obj.values()) if not isinstance(v, Tensor)]
     if non_tensors:
-        return f"a dict with non-tensor entries ({_listing(non_tensors, 4)}), not a state dict"
+        return f"a dict with non-tensor entries ({listing(non_tensors, 4)}), not a state dict"
     keys = [str(k) for k in strip_module_prefix(obj)]
 
     def has(*prefixes: str) -> bool:
@@ -123,4 +128,4 @@ def describe_weights(obj: object, wanted: str) -> str:
         return "a ConvNeXt backbone (downsample_layers/stages keys)"
     if "conv1.weight" in keys and has("layer1."):
         return "a torchvision ResNet state dict (conv1/layer1 keys)"
-    return f"{len(keys)} keys, none of {wanted} (first: {_listing(keys, 3)})"
+    return f"{len(keys)} keys, none of {wanted} (first: {listing(keys, 3)})"

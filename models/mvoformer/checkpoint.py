@@ -27,18 +27,16 @@ from pathlib import Path
 import torch
 from torch import Tensor
 
-from mvoformer.models.weights_file import WeightsFileError, describe_weights, load_weights_file, strip_module_prefix
-from mvoformer.runtime.model_dir import sha256_file
+from mvoformer.models.checkpoint_error import CheckpointError
 from mvoformer.models.mvoformer.config import MVOFormerConfig
+from mvoformer.models.mvoformer.configuration import detect_configuration, holds_semantic_block
 from mvoformer.models.mvoformer.layout import DINOV3_PREFIX, official_layout, semantic_block_prefixes
+from mvoformer.models.state_dict import StateDictDiff, diff_state_dict, listing
+from mvoformer.models.weights_file import describe_weights, load_weights_file, sha256_file, strip_module_prefix
 from mvoformer.runtime.contract import Configuration
 
 __all__ = ["CheckpointError", "MVOFormerCheckpoint", "load_mvoformer_state", "official_to_network_key",
            "infer_config", "official_layout"]
-
-
-class CheckpointError(ValueError):
-    """A checkpoint that is not, or not exactly, an MVOFormer checkpoint; the message names the keys."""
 
 
 @dataclass(frozen=True)
@@ -97,23 +95,12 @@ def official_to_network_key(key: str, config: MVOFormerConfig) -> str | None:
     raise CheckpointError(f"no PoseNetwork name for official key {key!r}")
 
 
-def _names(keys, limit: int = 5) -> str:
-    keys = sorted(keys)
-    more = f" (+{len(keys) - limit} more)" if len(keys) > limit else ""
-    return ", ".join(keys[:limit]) + more
-
-
 def _read(source) -> tuple[object, str | None, str]:
     if not isinstance(source, (str, os.PathLike)):
         return source, None, "<state dict>"
     path = Path(source)
-    if not path.is_file():
-        raise CheckpointError(f"checkpoint file not found: {path}")
-    try:
-        obj = load_weights_file(path)
-    except WeightsFileError as error:
-        raise CheckpointError(str(error)) from None
-    return obj, sha256_file(path), str(path)
+    # A WeightsFileError is a CheckpointError already: "<path>: no such file" or "... not a readable checkpoint"
+    return load_weights_file(path), sha256_file(path), str(path)
 
 
 def _state_dict(obj: object, source: str) -> dict[str, Tensor]:
@@ -127,7 +114,7 @@ def _state_dict(obj: object, source: str) -> dict[str, Tensor]:
                               f"{describe_weights(state, 'an MVOFormer network')}")
     bad = [k for k, v in state.items() if not isinstance(v, Tensor)]
     if bad:
-        raise CheckpointError(f"{source}: non-tensor entries in the state dict: {_names(bad)}")
+        raise CheckpointError(f"{source}: non-tensor entries in the state dict: {listing(bad)}")
     return state
 
 
@@ -182,7 +169,8 @@ def load_mvoformer_state(source, configuration: Configuration | str | None = Non
                          base_config: MVOFormerConfig | None = None) -> MVOFormerCheckpoint:
     """Read an official checkpoint (path or already-loaded object) and check it key by key.
 
-    configuration: None reads it from the file (DINOv3 keys present = full). base_config supplies what
+    configuration: None reads it from the file (``configuration.detect_configuration``: DINOv3 keys present
+    = full; the motion-semantic block alone is a stage-1 file's too). base_config supplies what
     the tensors do not fix (default: the official values). Raises CheckpointError naming the offending
     keys for anything missing, unexpected, misshapen, or a semantic-block copy that differs.
     """
@@ -191,27 +179,19 @@ def load_mvoformer_state(source, configuration: Configuration | str | None = Non
     dino = {k[len(DINOV3_PREFIX):]: v for k, v in state.items() if k.startswith(DINOV3_PREFIX)}
     stray = [k for k in state if k.startswith("dinov3.") and not k.startswith(DINOV3_PREFIX)]
     if stray:
-        raise CheckpointError(f"{name}: unexpected keys: {_names(stray)}")
-    state = {k: v for k, v in state.items() if not k.startswith("dinov3.")}
-    if configuration is None:
-        configuration = Configuration.FULL if dino else Configuration.FLOW_ONLY
-    configuration = Configuration(configuration)
+        raise CheckpointError(f"{name}: {StateDictDiff(unexpected=tuple(stray)).describe()}")
+    configuration = detect_configuration(state) if configuration is None else Configuration(configuration)
     if configuration is Configuration.FLOW_ONLY and dino:
         raise CheckpointError(f"{name}: flow_only requested but the file holds dinov3.* keys (a full MVOFormer)")
+    state = {k: v for k, v in state.items() if not k.startswith("dinov3.")}
     config = infer_config(state, configuration is Configuration.FULL, base_config)
 
-    has_block = any(".uncertainty_module." in k or "cross_attn_feature." in k for k in state)
-    if configuration is Configuration.FULL:
-        has_block = True  # required: report its keys as missing if absent
+    # The full model requires the block (its keys are reported missing if absent); flow-only takes it whole or not.
+    has_block = configuration is Configuration.FULL or holds_semantic_block(state)
     expected = official_layout(config, semantic_block=has_block)
-    missing = [k for k in expected if k not in state]
-    unexpected = [k for k in state if k not in expected]
-    wrong = [f"{k} {tuple(state[k].shape)} != {expected[k]}" for k in expected
-             if k in state and tuple(state[k].shape) != expected[k]]
-    problems = [f"{what}: {_names(keys)}" for what, keys in
-                (("missing keys", missing), ("unexpected keys", unexpected), ("shape mismatch", wrong)) if keys]
-    if problems:
-        raise CheckpointError(f"{name}: not the official {configuration.value} layout: " + "; ".join(problems))
+    diff = diff_state_dict(state, expected)
+    if diff:
+        raise CheckpointError(f"{name}: not the official {configuration.value} layout: {diff.describe()}")
     if has_block:
         _check_copies(state, config, name)
 

@@ -7,17 +7,15 @@ or ``SeaRAFT(SeaRAFTConfig.for_variant("S"))`` + ``load_state_dict(remap_sea_raf
 
 from mvoformer.models.sampling import Sampler
 
-from .checkpoint import CheckpointError, detect_variant, load_sea_raft, read_state_dict, remap_sea_raft
-from .config import SeaRAFTConfig, Variant, parse_variant
+from .checkpoint import CheckpointError, detect_variant, load_sea_raft, read_state_dict, remap_sea_raft, sea_raft_weights
+from .config import SeaRAFTConfig, Variant, parse_variant, variant_label, variant_of
 from .layout import model_layout, official_layout, parameter_count, random_official_state_dict
 from .mixture import laplace_mixture
 from .padding import pad_amounts, pad_to_multiple_of_8, unpad
 from .raft import SeaRAFT
-from mvoformer.models.safetensors_io import SafetensorsError, read_safetensors, write_safetensors
 
 __all__ = [
     "CheckpointError",
-    "SafetensorsError",
     "Sampler",
     "SeaRAFT",
     "SeaRAFTConfig",
@@ -32,9 +30,10 @@ __all__ = [
     "parameter_count",
     "parse_variant",
     "random_official_state_dict",
-    "read_safetensors",
     "read_state_dict",
     "remap_sea_raft",
+    "sea_raft_weights",
     "unpad",
-    "write_safetensors",
+    "variant_label",
+    "variant_of",
 ]

@@ -7,7 +7,7 @@ import dataclasses
 import pytest
 import torch
 
-from mvoformer.export.checkpoint_format import (ConfigError, config_from_checkpoint, config_to_dict,
+from mvoformer.models.checkpoint_format import (ConfigError, config_from_checkpoint, config_to_dict,
                                                 dataclass_from_dict, training_checkpoint)
 from mvoformer.export.sources import SourceError, load_decoder, load_flow_model, load_sources
 from mvoformer.models.dinov3 import VITS16PLUS, DINOv3Config, random_state_dict
@@ -137,7 +137,7 @@ def test_an_mvoformer_file_given_as_sea_raft_is_named(tmp_path):
 def test_a_full_checkpoint_without_dinov3_needs_the_dinov3_option(tmp_path):
     official = tmp_path / "MVOFormer_nodino.pth"
     torch.save({"model_state": random_official_state(MVOFormerConfig.tiny())}, official)
-    with pytest.raises(SourceError, match=r"a full MVOFormer checkpoint .* without DINOv3 weights: pass --dinov3"):
+    with pytest.raises(SourceError, match=r"motion-semantic block but without DINOv3 weights: pass --dinov3"):
         load_sources(official, flow_source="dis")
     ck = write_tiny_checkpoints(tmp_path / "t", Configuration.FULL, FlowSource.SEA_RAFT, dino_inside=False)
     with pytest.raises(SourceError, match="a full MVOFormer checkpoint without DINOv3 weights: pass --dinov3"):
@@ -146,12 +146,19 @@ def test_a_full_checkpoint_without_dinov3_needs_the_dinov3_option(tmp_path):
     assert models.checkpoints["dinov3"].path == ck.dinov3
 
 
+def test_the_semantic_block_without_dinov3_loads_as_either_configuration_when_told(tmp_path):
+    official = tmp_path / "stage_1_model.pth"  # the block present, as the official builder saves stage 1
+    torch.save({"model_state": random_official_state(MVOFormerConfig.tiny(semantic=False))}, official)
+    assert load_decoder(official, "flow_only").configuration is Configuration.FLOW_ONLY
+    assert load_decoder(official, dinov3_given=True).configuration is Configuration.FULL
+
+
 def test_dinov3_width_must_match_the_token_width(tmp_path):
     ck = write_tiny_checkpoints(tmp_path, Configuration.FULL, FlowSource.DIS, dino_inside=False)
     wide = tmp_path / "wide.pth"
     torch.save(random_state_dict(dataclasses.replace(TINY_DINO, embed_dim=32)), wide)
     # With the checkpoint's dinov3_config (width 16), the strict loader names the mis-shaped keys.
-    with pytest.raises(SourceError, match=r"--dinov3 .*wide.pth: not a DINOv3 vits16plus-tiny state dict: 42 mis"):
+    with pytest.raises(SourceError, match=r"--dinov3 .*wide.pth: not a DINOv3 vits16plus-tiny state dict: mis-shaped 42"):
         load_sources(ck.mvoformer, dinov3=wide)
     # Without it, a released ViT-S+ loads as itself and its width is compared with the decoder's tokens.
     checkpoint = torch.load(ck.mvoformer, weights_only=True)

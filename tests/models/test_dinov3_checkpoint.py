@@ -1,12 +1,11 @@
 """Strict loading: Meta's .pth layout, the copy nested in MVOFormer.pth, the HF layout, and clear refusals."""
 
-import json
-import struct
 from dataclasses import replace
 
 import pytest
 
 torch = pytest.importorskip("torch")
+save_file = pytest.importorskip("safetensors.torch").save_file
 
 from mvoformer.models.dinov3 import (VITS16, VITS16PLUS, CheckpointError, detect_variant,  # noqa: E402
                                      extract_dinov3, load_dinov3, official_layout, random_state_dict, remap_dinov3)
@@ -47,17 +46,6 @@ def to_hf(state, config):
             for kind in ("weight", "bias"):
                 hf[f"{L}mlp.{theirs}.{kind}"] = state[f"{b}mlp.{ours}.{kind}"]
     return hf
-
-
-def write_safetensors(path, tensors):
-    header, chunks, offset = {}, [], 0
-    for name, t in tensors.items():
-        raw = t.contiguous().numpy().tobytes()
-        header[name] = {"dtype": "F32", "shape": list(t.shape), "data_offsets": [offset, offset + len(raw)]}
-        chunks.append(raw)
-        offset += len(raw)
-    blob = json.dumps(header).encode()
-    path.write_bytes(struct.pack("<Q", len(blob)) + blob + b"".join(chunks))
 
 
 def assert_loaded(model, state):
@@ -104,12 +92,12 @@ def test_stage_1_checkpoint_has_no_backbone():
 
 
 @pytest.mark.parametrize("edit,message", [
-    (lambda s: s.pop("blocks.1.ls1.gamma"), "1 missing: blocks.1.ls1.gamma"),
-    (lambda s: s.update({"head.weight": torch.zeros(3)}), "1 unexpected: head.weight"),
-    (lambda s: s.update({"norm.weight": torch.zeros(10)}), r"1 mis-shaped: norm.weight \(10,\) \(expected \(64,\)\)"),
+    (lambda s: s.pop("blocks.1.ls1.gamma"), "missing 1: blocks.1.ls1.gamma"),
+    (lambda s: s.update({"head.weight": torch.zeros(3)}), "unexpected 1: head.weight"),
+    (lambda s: s.update({"norm.weight": torch.zeros(10)}), r"mis-shaped 1: norm.weight \(10,\) != \(64,\)"),
     (lambda s: s.update({"blocks.0.attn.qkv.bias_mask": torch.ones(192)}), "bias_mask not the K-third mask"),
     (lambda s: s.update({"cls_token": [0.0] * 64}), "cls_token list"),
-    (lambda s: [s.pop(k) for k in list(s) if k.startswith("blocks.1.")], "15 missing: blocks.1.norm1.weight, "
+    (lambda s: [s.pop(k) for k in list(s) if k.startswith("blocks.1.")], "missing 15: blocks.1.norm1.weight, "
                                                                           r".* \(\+11 more\)"),
 ])
 def test_strict_errors_name_the_keys(edit, message):
@@ -121,7 +109,7 @@ def test_strict_errors_name_the_keys(edit, message):
 
 
 def test_a_variant_mismatch_is_reported_as_keys():
-    with pytest.raises(CheckpointError, match="missing: blocks.0.mlp.w1.weight"):
+    with pytest.raises(CheckpointError, match=r"missing \d+: blocks.0.mlp.w1.weight"):
         remap_dinov3(random_state_dict(TINY, seed=0), config=TINY_PLUS)
 
 
@@ -162,7 +150,7 @@ def test_hf_layout_converts_to_the_same_model(config, tmp_path):
             assert torch.equal(remapped[key], expected)
         else:
             assert torch.equal(remapped[key], value), key
-    write_safetensors(tmp_path / "model.safetensors", hf)
+    save_file({k: v.contiguous() for k, v in hf.items()}, tmp_path / "model.safetensors")
     x = torch.randn(1, 3, 32, 64)
     with torch.no_grad():
         ours = load_dinov3(tmp_path / "model.safetensors", config=config).forward_features(x)
@@ -179,5 +167,5 @@ def test_unreadable_files_are_named(tmp_path):
     with pytest.raises(CheckpointError, match="list.pth: holds a list, not a state dict"):
         load_dinov3(tmp_path / "list.pth")
     (tmp_path / "short.safetensors").write_bytes(b"\x01")
-    with pytest.raises(CheckpointError, match="short.safetensors: not a readable checkpoint \\(not a safetensors file"):
+    with pytest.raises(CheckpointError, match=r"short.safetensors: not a readable checkpoint \(not valid safetensors: (?i:.*header)"):
         load_dinov3(tmp_path / "short.safetensors")

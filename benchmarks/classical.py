@@ -25,6 +25,7 @@ from typing import Optional
 import numpy as np
 import typer
 
+from mvoformer.runtime.backend import Backend
 from mvoformer.runtime.datasets import DatasetKind
 from mvoformer.runtime.dis_flow import DISParams, DISPreset
 from mvoformer.runtime.errors import InputError, one_line_errors
@@ -53,14 +54,16 @@ class ClassicalRun:
 
 def run_classical(src: RunInput, scale: ScaleMode, input_size: tuple[int, int], dis: DISParams = DISParams(),
                   config: ClassicalConfig = ClassicalConfig(), t_max_diff: float = 0.01,
-                  on_pose: Callable[[Pose], None] | None = None) -> ClassicalRun:
+                  on_pose: Callable[[Pose], None] | None = None, backend: Backend = Backend.NONE) -> ClassicalRun:
     """Track a resolved input (`open_input`) with the baseline at ``input_size``; ``on_pose`` sees each
-    pose as it comes. Scale mode ``gt`` takes each step's length from the ground truth as mvo-run does."""
+    pose as it comes. Scale mode ``gt`` takes each step's length from the ground truth as mvo-run does.
+    ``backend``: the baseline's motions as they are (``none``, the baseline itself) or behind the same
+    bundle adjustment as the network's (``ba``)."""
     if scale is ScaleMode.GT and src.ground_truth is None:
         raise InputError("scale mode 'gt' needs ground truth (--gt FILE, or a dataset folder that has it)")
     steps = GroundTruthSteps(src.ground_truth, t_max_diff) if scale is ScaleMode.GT else None
     motion = ClassicalMotion(input_size, dis, config)
-    vo = Odometry(intrinsics=src.intrinsics, distortion=src.distortion, scale=scale, motion=motion)
+    vo = Odometry(intrinsics=src.intrinsics, distortion=src.distortion, scale=scale, motion=motion, backend=backend)
     poses = PoseLog()
     t0, c0 = time.perf_counter(), time.process_time()
     for pose in track_frames(vo, src.frames, steps):
@@ -91,10 +94,12 @@ def parse_size(text: str) -> tuple[int, int]:
     return h, w
 
 
-def header_lines(scale: ScaleMode, config: ClassicalConfig, dis: DISParams, input_size: tuple[int, int]) -> list[str]:
-    unit = " (recoverPose gives unit-length steps)" if scale is not ScaleMode.GT else ""
+def header_lines(scale: ScaleMode, config: ClassicalConfig, dis: DISParams, input_size: tuple[int, int],
+                 backend: Backend = Backend.NONE) -> list[str]:
+    unit = " (recoverPose gives unit-length steps)" if scale is not ScaleMode.GT and backend is Backend.NONE else ""
     return [f"method: {METHOD}",
             f"scale: {scale.value}{unit}",
+            f"backend: {backend.value}",
             f"input: {input_size[0]}x{input_size[1]}, DIS {dis.preset}, grid {config.grid_step} px, "
             f"essential matrix {config.method.value} {config.ransac_threshold:g} px / {config.ransac_prob:g}",
             "poses: camera-to-world, x right, y down, z forward"]
@@ -173,6 +178,8 @@ def main_command(
         help="Median rotation-compensated flow (px) below which a pair has no translation."),
     t_max_diff: float = typer.Option(0.01, "--t-max-diff", help="Max timestamp difference to match GT (s)."),
     json_out: Optional[Path] = typer.Option(None, "--json", help="Write stats, evaluation and provenance as JSON."),
+    backend: Backend = typer.Option(Backend.NONE, "--backend", help="none: the baseline's motions as they are; "
+                                    "ba: behind mvo-run's bundle adjustment."),
 ) -> None:
     """Track INPUT, write the trajectory, and print ATE / RPE when ground truth is available."""
     src = open_input(input, dataset.value if dataset else None, intrinsics, distortion, gt, fps, start, stride,
@@ -187,11 +194,11 @@ def main_command(
 
         def write(pose: Pose) -> None:
             if not writer:
-                header = header_lines(scale, config, dis, size)
+                header = header_lines(scale, config, dis, size, backend)
                 writer.append(files.enter_context(TrajectoryWriter(output, fmt.value, header, Convention.CAMERA.value)))
             writer[0].write(pose.matrix, pose.timestamp)
 
-        run = run_classical(src, scale, size, dis, config, t_max_diff, on_pose=write)
+        run = run_classical(src, scale, size, dis, config, t_max_diff, on_pose=write, backend=backend)
     trajectory, motions, stats = run.poses.trajectory(), run.poses.motion_array(), run.stats
     s = stats.summary()
     reasons = ", ".join(f"{r} {n}" for r, n in s["degenerate_by_reason"].items()) or "none"
@@ -202,7 +209,8 @@ def main_command(
     typer.echo(f"raw motions:   mean |t| {m['mean_translation']:.4f} per step (before the scale mode), "
                f"mean rotation {m['mean_rotation_deg']:.4f} deg per step")
     typer.echo(f"trajectory:    {output} ({fmt.value}, scale {scale.value})")
-    record = {"method": METHOD, "input": str(input), "scale": scale.value, "config": asdict(config),
+    record = {"method": METHOD, "input": str(input), "scale": scale.value, "backend": backend.value,
+              "config": asdict(config),
               "dis": dis.to_manifest(), "input_size": list(size), "stats": s, "motions": m,
               "provenance": provenance()}
     if src.ground_truth is not None:

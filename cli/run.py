@@ -13,6 +13,7 @@ from typing import Optional
 
 import typer
 
+from mvoformer.runtime.backend import Backend
 from mvoformer.runtime.datasets.sequence import DatasetKind
 from mvoformer.runtime.errors import describe, fail, one_line_errors
 from mvoformer.runtime.pose_chain import ScaleMode
@@ -61,6 +62,9 @@ def run(
     t_max_diff: float = typer.Option(0.01, "--t-max-diff", help="Max timestamp difference to match GT poses (s)."),
     resize: ResizePolicy = typer.Option(ResizePolicy.COVER, "--resize", help="cover: scale to cover the model "
                                         "input, centre-crop; official: upscale only (the official CropCenter)."),
+    backend: Backend = typer.Option(Backend.BA, "--backend", help="ba: bundle adjustment over flow tracks (one "
+                                    "consistent scale, poses final a few keyframes later); none: the network's "
+                                    "motions chained as they are (the official path)."),
 ) -> None:
     """Track INPUT and write its trajectory, one pose per line as it is computed (Ctrl-C keeps them all)."""
     from mvoformer.runtime.run.plan import plan
@@ -69,7 +73,7 @@ def run(
     options = RunOptions(input=input, intrinsics=intrinsics, model=model, dataset=dataset, distortion=distortion,
                          stride=stride, start=start, max_frames=max_frames, fps=fps, output=output, fmt=fmt,
                          motions=motions, plot=plot, device=device, threads=threads, gt=gt, scale=scale,
-                         t_max_diff=t_max_diff, resize=resize)
+                         t_max_diff=t_max_diff, resize=resize, backend=backend)
     with warnings_to_stderr() as warnings:
         result = plan(options).execute(warnings)
     typer.echo(result.report)

@@ -1,7 +1,7 @@
 """This project's own checkpoint files, and the configuration dataclasses they carry as plain dicts.
 
 Official files carry no configuration: their widths are read from the tensors. Files written by this
-project's training code (and by ``export.testing``) carry it explicitly, so that any width exports.
+project's training code (and by the tests' tiny models, tests/support) carry it explicitly, so that any width exports.
 All values are plain Python (str, int, float, bool, None, lists, dicts) so that
 ``torch.load(weights_only=True)`` reads them.
 

@@ -2,7 +2,8 @@
 
     frame -> Preprocessor (built at the first frame: undistortion, resize + centre crop, intrinsics layer)
           -> motion source: encode the frame once, then the pair (previous frame, this one) -> PairMotion
-          -> trajectory stage: the frames whose motion is now final (`PassThrough`: this one, at once)
+          -> trajectory stage: the frames whose motion is now final (the back end, ``backend="ba"``: bundle
+             adjustment over flow tracks, a few keyframes late; ``"none"``: this one, at once)
           -> PoseChain: each final motion, scaled as asked, chained into the next camera pose
 
 Poses are chained as the official ``motion_ses2pose_quats`` does (P_t = P_{t-1} @ M_t, first pose identity)
@@ -25,7 +26,8 @@ from mvoformer.runtime.motion.network import NetworkMotion
 from mvoformer.runtime.pose_chain import PoseChain, ScaleMode
 from mvoformer.runtime.preprocess import Preprocessor, ResizePolicy
 from mvoformer.runtime.providers import Device
-from mvoformer.runtime.stage import Final, FrameRecord, PassThrough, TrajectoryStage
+from mvoformer.runtime.backend import Backend, make_stage
+from mvoformer.runtime.stage import Final, FrameRecord, TrajectoryStage
 
 
 @dataclass(frozen=True)
@@ -41,12 +43,13 @@ class Odometry:
 
     >>> vo = Odometry("model_dir", intrinsics=(fx, fy, cx, cy))
     >>> for frame, t in stream:               # frame: (H, W, 3) BGR uint8 as cv2 decodes it
-    ...     for pose in vo.track(frame, t):   # the poses now final (one per frame without a back end)
+    ...     for pose in vo.track(frame, t):   # the poses now final (with backend "none": this frame's)
     ...         print(pose.matrix)            # (4, 4) camera-to-world
-    >>> vo.finish()                           # the poses a stage still holds: [] without a back end
+    >>> vo.finish()                           # the poses the back end still holds, at the end
 
     ``model_dir``: a model directory (`ModelSpec` or path; None: the bundled default model) for the
-    network, or ``motion``: another `MotionSource` (then no model directory).
+    network, or ``motion``: another `MotionSource` (then no model directory). ``backend``: a `Backend`
+    name (``"ba"``, the default, or ``"none"``: the official chaining) or a `TrajectoryStage` of one's own.
     """
 
     def __init__(self, model_dir: str | Path | ModelSpec | None = None, *,
@@ -54,7 +57,7 @@ class Odometry:
                  distortion: tuple[float, ...] | None = None, device: Device | str = Device.AUTO,
                  threads: int | None = None, scale: ScaleMode | str = ScaleMode.NETWORK,
                  resize: ResizePolicy | str = ResizePolicy.COVER, bgr: bool = True,
-                 motion: MotionSource | None = None, stage: TrajectoryStage | None = None):
+                 motion: MotionSource | None = None, backend: Backend | str | TrajectoryStage = Backend.BA):
         if motion is not None and model_dir is not None:
             raise ValueError("Odometry: give a model directory or a motion source, not both")
         if motion is None:
@@ -66,7 +69,7 @@ class Odometry:
         self.resize = ResizePolicy(resize)
         self.bgr = bgr
         self.chain = PoseChain(scale)
-        self.stage = stage if stage is not None else PassThrough()
+        self.stage = make_stage(backend) if isinstance(backend, (Backend, str)) else backend
         self.reset()
 
     @property
@@ -101,11 +104,15 @@ class Odometry:
         ts = float(self.frames if timestamp is None else timestamp)
         record = FrameRecord(self.frames, ts, image, k, pair, step_length)
         self.frames += 1
-        return self._poses(self.stage.push(record))
+        with self.times.timed("backend"):
+            final = self.stage.push(record)
+        return self._poses(final)
 
     def finish(self) -> list[Pose]:
         """The poses the stage still holds (end of the stream, or a stop): flushed through the chain."""
-        return self._poses(self.stage.flush())
+        with self.times.timed("backend"):
+            final = self.stage.flush()
+        return self._poses(final)
 
     def _poses(self, final: Final) -> list[Pose]:
         return [self._pose(record, motion) for record, motion in final]

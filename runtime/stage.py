@@ -41,9 +41,21 @@ class TrajectoryStage(Protocol):
     def reset(self) -> None:
         """Forget the sequence (the next record starts a new one)."""
 
+    def describe(self) -> str:
+        """One line for the output header: which stage ran, and its latency."""
+
+    def summary(self) -> str | None:
+        """One line for the end of a run (what it did), or None."""
+
 
 class PassThrough:
     """Every frame final at once, its motion the source's."""
+
+    def describe(self) -> str:
+        return "none: the motion source's motions chained as they are (the official path), poses final at once"
+
+    def summary(self) -> str | None:
+        return None
 
     def push(self, record: FrameRecord) -> Final:
         return [(record, None if record.pair is None else record.pair.motion)]

@@ -25,7 +25,7 @@ def test_every_source_folder_is_a_listed_package():
 def test_base_dependencies_exclude_torch():
     deps = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]
     names = {d.split(">")[0].split("=")[0].split("<")[0].strip() for d in deps}
-    assert names == {"numpy", "onnxruntime", "opencv-python-headless", "typer"}
+    assert names == {"numpy", "onnxruntime", "opencv-python-headless", "typer", "gtsam"}
 
 
 def test_runtime_imports_without_torch():

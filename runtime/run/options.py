@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from mvoformer.runtime.backend import Backend
 from mvoformer.runtime.datasets.sequence import DatasetKind
 from mvoformer.runtime.pose_chain import ScaleMode
 from mvoformer.runtime.preprocess import ResizePolicy
@@ -33,3 +34,4 @@ class RunOptions:
     scale: ScaleMode = ScaleMode.NETWORK
     t_max_diff: float = 0.01  # s, ground-truth association
     resize: ResizePolicy = ResizePolicy.COVER
+    backend: Backend = Backend.BA

@@ -80,6 +80,7 @@ class RunPlan:
             f"input {self.spec.input_size[1]}x{self.spec.input_size[0]})",
             f"intrinsics: {k} (pixels of the input frames); distortion: {dist}; resize: {o.resize.value}",
             f"scale: {o.scale.value}: {SCALE_NOTES[o.scale]}{gt_note}",
+            f"backend: {self.odometry.stage.describe()}",
             f"poses: camera-to-world, first pose identity, {convention} convention ({CONVENTION_NOTES[convention]})",
             f"format: {FORMAT_NOTES[o.fmt]}",
         ]
@@ -117,12 +118,12 @@ class RunPlan:
             try:
                 for pose in track_frames(self.odometry, self.frames, self.steps, stop=lambda: stop.requested):
                     write(pose)
-            except KeyboardInterrupt:  # a second Ctrl-C: stop at once
+            except KeyboardInterrupt:  # a second Ctrl-C: stop at once, still writing what the back end holds
                 result.interrupted = True
+                self._flush_into(write)
             except (ValueError, OSError) as error:  # bad input mid-stream: stop, keep the files
                 result.error = error
-                for pose in self.odometry.finish():  # the frames a stage held are as good as those written
-                    write(pose)
+                self._flush_into(write)
             result.interrupted = result.interrupted or stop.requested
         result.seconds = time.perf_counter() - t0
         progress.close()
@@ -133,12 +134,24 @@ class RunPlan:
         result.report = "\n".join(self._report(result, keep))
         return result
 
+    def _flush_into(self, write) -> None:
+        """The poses the back end still holds, after the loop stopped early (they are as good as those
+        written); a failure here (a third Ctrl-C, a frame left half-tracked) keeps what is written."""
+        try:
+            for pose in self.odometry.finish():
+                write(pose)
+        except (Exception, KeyboardInterrupt):  # noqa: BLE001 - the files already hold every earlier pose
+            pass
+
     def _report(self, result: RunResult, keep: PoseLog | None) -> list[str]:
         o, times = self.options, self.odometry.times
         lines = [f"providers:     {', '.join(self.odometry.providers)}",
                  format_summary(result, times.seconds, times.calls, trajectory=str(self.output),
                                 motions=None if o.motions is None else str(o.motions),
                                 gt_unmatched=self.steps.unmatched if self.steps else 0, t_max_diff=o.t_max_diff)]
+        done = self.odometry.stage.summary()
+        if done is not None:
+            lines.insert(1, f"backend:       {done}")
         if keep is not None and len(keep) >= 2:
             lines += evaluate_and_plot(keep.trajectory(), self.input.ground_truth, self.input.ground_truth_source,
                                        str(self.output), o.plot, o.t_max_diff)
@@ -162,7 +175,7 @@ def plan(options: RunOptions) -> RunPlan:
     spec = _model_spec(o.model)
     steps = GroundTruthSteps(src.ground_truth, o.t_max_diff) if o.scale is ScaleMode.GT else None
     odometry = Odometry(spec, intrinsics=src.intrinsics, distortion=src.distortion, device=o.device,
-                        threads=o.threads, scale=o.scale, resize=o.resize)
+                        threads=o.threads, scale=o.scale, resize=o.resize, backend=o.backend)
     return RunPlan(o, src, output, spec, first.image.shape[:2], chain([first], frames), odometry, steps)
 
 

@@ -20,7 +20,7 @@ from mvoformer.runtime.contract import Graph
 TTY_REFRESH_S = 0.1  # redraw at most this often on a terminal
 LOG_INTERVAL_S = 30.0  # one plain line this often elsewhere
 STAGE_ORDER = ("preprocess", Graph.FLOW_FEATURES.value, Graph.DINO.value, Graph.FLOW.value, "dis_flow",
-               Graph.POSE_NETWORK.value)  # the stage table's rows, in the order a pair runs them
+               Graph.POSE_NETWORK.value, "backend")  # the stage table's rows, in the order a pair runs them
 
 
 def _isatty(stream: IO[str]) -> bool:

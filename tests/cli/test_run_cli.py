@@ -83,7 +83,8 @@ def test_import_loads_no_torch():
 def test_video_run(clip, model, tmp_path, mvo_run):
     video, k, _, _ = clip
     out, motions = tmp_path / "t.txt", tmp_path / "m.txt"
-    result = ok(mvo_run(video, "--intrinsics", k, "--model", model, "-o", out, "--motions", motions))
+    result = ok(mvo_run(video, "--intrinsics", k, "--model", model, "-o", out, "--motions", motions,
+                        "--backend", "none"))
     lines = out.read_text().splitlines()
     header = [line for line in lines if line.startswith("#")]
     assert header[0].startswith("# mvo-run (mvoformer ")
@@ -94,7 +95,8 @@ def test_video_run(clip, model, tmp_path, mvo_run):
     assert header[3] == (f"# intrinsics: fx {fx} fy {fy} cx {cx} cy {cy} (pixels of the input frames); "
                          "distortion: none; resize: cover")
     assert header[4].startswith("# scale: network: ")
-    assert header[5] == "# poses: camera-to-world, first pose identity, camera convention (x right, y down, z forward)"
+    assert header[5].startswith("# backend: none: the motion source's motions chained as they are")
+    assert header[6] == "# poses: camera-to-world, first pose identity, camera convention (x right, y down, z forward)"
     assert header[-1] == "# convention: camera"
     traj = read_tum(out)
     assert traj.convention == "camera" and len(traj) == FRAMES

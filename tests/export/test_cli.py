@@ -66,7 +66,7 @@ def test_cli_exports_a_model_directory_that_the_runtime_runs(tmp_path, run):
     assert sha256_file(out / "decoder.onnx") == sha256_file(reference / "decoder.onnx")
     h, w = TINY_SIZE
     frames = textured_frames(3, h, w)
-    vo = Odometry(out, intrinsics=example_intrinsics(h, w).as_tuple(), device="cpu", threads=2, bgr=False)
+    vo = Odometry(out, intrinsics=example_intrinsics(h, w).as_tuple(), device="cpu", threads=2, bgr=False, backend="none")
     motions = [vo.track(f.permute(1, 2, 0).numpy().astype(np.uint8))[0].motion for f in frames][1:]
     assert np.isfinite(motions).all() and np.abs(motions).max() > 1e-3
 

@@ -87,7 +87,7 @@ def test_full_size_chain_equals_torch_pipeline(exported):
     models, out = exported
     k = example_intrinsics(H, W)
     rgb = textured_frames(3, H, W, seed=5)  # two pairs: torch eager with gather sampling takes ~10 s per flow
-    vo = Odometry(out, intrinsics=k.as_tuple(), device="cpu", threads=2, bgr=False)
+    vo = Odometry(out, intrinsics=k.as_tuple(), device="cpu", threads=2, bgr=False, backend="none")
     got = np.stack([vo.track(f.permute(1, 2, 0).numpy().astype(np.uint8))[0].motion for f in rgb][1:])
     layer = torch.from_numpy(intrinsics_layer(H, W, k)[None])
     for official_style in (False, True):

@@ -26,7 +26,8 @@ def bgr_frames(count: int, height: int, width: int) -> list[np.ndarray]:
 
 
 def runtime_motions(directory, frames, intrinsics) -> tuple[np.ndarray, list[np.ndarray]]:
-    vo = Odometry(directory, intrinsics=intrinsics.as_tuple(), device="cpu", threads=2)
+    vo = Odometry(directory, intrinsics=intrinsics.as_tuple(), device="cpu", threads=2,
+                  backend="none")
     poses = [pose for frame in frames for pose in vo.track(frame)]
     images = [vo.preprocess(frame) for frame in frames]  # exactly what the graphs were fed
     assert poses[0].motion is None

@@ -25,7 +25,7 @@ def textures() -> list[np.ndarray]:
 def two_view(textures, pose_2: np.ndarray, method: str = "msac"):
     """The classical source on two frames of the corridor: (source, first pose, second pose)."""
     source = ClassicalMotion(INPUT, config=ClassicalConfig(method=method))
-    vo = Odometry(intrinsics=K_RENDER, motion=source)
+    vo = Odometry(intrinsics=K_RENDER, motion=source, backend="none")
     (first,) = vo.track(render(textures, np.eye(4)), 0.0)
     (second,) = vo.track(render(textures, pose_2), 0.1)
     return source, first, second
@@ -91,7 +91,7 @@ def test_textureless_and_random_frames_never_crash(kind):
     frames = [np.zeros(SIZE, np.uint8)] * 2 if kind == "black" else \
         [rng.integers(0, 256, SIZE, dtype=np.uint8) for _ in range(2)]  # no consistent flow between them
     source = ClassicalMotion(INPUT)
-    vo = Odometry(intrinsics=K_RENDER, motion=source)
+    vo = Odometry(intrinsics=K_RENDER, motion=source, backend="none")
     poses = [pose for f in frames for pose in vo.track(f)]
     assert source.last.degenerate is not None and np.all(np.isfinite(poses[1].matrix))
     np.testing.assert_array_equal(poses[1].motion[:3], 0.0)
@@ -123,7 +123,7 @@ class Recording(PassThrough):
 def test_pair_motion_carries_both_flows(textures):
     """A back end reuses the source's flows: forward t-1 -> t and backward, at the input size."""
     stage = Recording()
-    vo = Odometry(intrinsics=K_RENDER, motion=ClassicalMotion(INPUT), stage=stage)
+    vo = Odometry(intrinsics=K_RENDER, motion=ClassicalMotion(INPUT), backend=stage)
     vo.track(render(textures, np.eye(4)), 0.0)
     (pose,) = vo.track(render(textures, pose_of([0.0, 0.01, 0.0], [0.05, 0.0, 0.25])), 0.1)
     first, second = stage.records

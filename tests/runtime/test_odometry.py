@@ -50,7 +50,7 @@ class Delay(PassThrough):
 
 def test_each_frame_gives_its_pose_at_once(clip):
     frames, k = clip
-    vo = Odometry(intrinsics=k)
+    vo = Odometry(intrinsics=k, backend="none")
     poses = [vo.track(frame, 0.1 * i) for i, frame in enumerate(frames)]
     assert all(len(p) == 1 for p in poses) and vo.finish() == []
     first, *rest = (p[0] for p in poses)
@@ -62,10 +62,10 @@ def test_each_frame_gives_its_pose_at_once(clip):
 
 def test_a_stage_that_holds_frames_back_changes_when_not_what(clip):
     frames, k = clip
-    plain = Odometry(intrinsics=k)
+    plain = Odometry(intrinsics=k, backend="none")
     reference = [p for frame in frames for p in plain.track(frame)]
     stage = Delay(2)
-    vo = Odometry(intrinsics=k, stage=stage)
+    vo = Odometry(intrinsics=k, backend=stage)
     returned = [vo.track(frame) for frame in frames]
     assert [len(r) for r in returned] == [0, 0, 1, 1, 1, 1]
     delayed = [p for r in returned for p in r] + vo.finish()
@@ -80,7 +80,7 @@ def test_a_stage_that_holds_frames_back_changes_when_not_what(clip):
 
 def test_reset_starts_a_new_sequence(clip):
     frames, k = clip
-    vo = Odometry(intrinsics=k)
+    vo = Odometry(intrinsics=k, backend="none")
     for frame in frames[:3]:
         vo.track(frame)
     vo.reset()
@@ -92,7 +92,7 @@ def test_a_motion_source_replaces_the_model(clip):
     frames, k = clip
     with pytest.raises(ValueError, match="not both"):
         Odometry("some_model_dir", intrinsics=k, motion=ClassicalMotion((240, 320)))
-    vo = Odometry(intrinsics=k, motion=ClassicalMotion((240, 320)))
+    vo = Odometry(intrinsics=k, motion=ClassicalMotion((240, 320)), backend="none")
     poses = [p for frame in frames[:3] for p in vo.track(frame)]
     assert len(poses) == 3 and vo.times.calls["geometry"] == 2  # the baseline's stages in the same table
     with pytest.raises(AttributeError):

@@ -1,0 +1,71 @@
+"""The back end's memory: the window's keyframes, and the frames whose poses are not final yet."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mvoformer.runtime import geometry as G
+
+
+@dataclass(eq=False)
+class Keyframe:
+    """A frame the window optimises: its pose, the tracks it saw, and the network's motion since the
+    previous keyframe (the prior between the two)."""
+
+    frame: int
+    pose: np.ndarray  # (4, 4) camera-to-world
+    ids: np.ndarray  # (M,) track ids, ascending
+    xy: np.ndarray  # (M, 2) pixels
+    weight: np.ndarray  # (M,) observation weights (1: the configured sigma)
+    network: np.ndarray  # (4, 4) the network's motion from the previous keyframe (camera convention)
+    network_frames: int  # frames in between (the prior's sigma grows with them)
+
+    def drop(self, ids: np.ndarray) -> None:
+        keep = ~np.isin(self.ids, ids)
+        self.ids, self.xy, self.weight = self.ids[keep], self.xy[keep], self.weight[keep]
+
+
+def interpolate(a: np.ndarray, b: np.ndarray, alpha: float) -> np.ndarray:
+    """SE(3) interpolation between two (4, 4) poses (rotation along the geodesic): alpha 0 -> a, 1 -> b."""
+    rotvec = G.matrix_to_rotvec((a[:3, :3].T @ b[:3, :3])[None])[0]
+    out = np.eye(4)
+    out[:3, :3] = a[:3, :3] @ G.rotvec_to_matrix((alpha * rotvec)[None])[0]
+    out[:3, 3] = (1 - alpha) * a[:3, 3] + alpha * b[:3, 3]
+    return out
+
+
+@dataclass(eq=False)
+class Pending:
+    """A frame whose pose can still change: held relative to the keyframe before it (and the one after it,
+    once there is one), with the tracks it saw, so its pose can be solved again on the final landmarks."""
+
+    record: object  # the stage's FrameRecord
+    before: Keyframe
+    rel_before: np.ndarray  # (4, 4) before.pose^-1 @ pose, when tracked
+    ids: np.ndarray  # (M,) tracks seen in this frame
+    xy: np.ndarray  # (M, 2)
+    after: Keyframe | None = None
+    rel_after: np.ndarray | None = None
+
+    @property
+    def frame(self) -> int:
+        return self.record.index
+
+    def pose(self) -> np.ndarray:
+        """(4, 4) camera-to-world as the keyframes now stand: carried by both, blended by position."""
+        a = self.before.pose @ self.rel_before
+        if self.after is None:
+            return a
+        b = self.after.pose @ self.rel_after
+        return interpolate(a, b, (self.frame - self.before.frame) / max(self.after.frame - self.before.frame, 1))
+
+    def bracket(self, after: Keyframe) -> None:
+        """The next keyframe exists: hold the frame relative to it too."""
+        self.after = after
+        self.rel_after = np.linalg.inv(after.pose) @ (self.before.pose @ self.rel_before)
+
+    def become(self, keyframe: Keyframe) -> None:
+        """This frame is the keyframe itself."""
+        self.before, self.rel_before, self.after, self.rel_after = keyframe, np.eye(4), None, None

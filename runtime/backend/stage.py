@@ -1,0 +1,355 @@
+"""The geometric back end: a trajectory stage that refines every frame's motion with bundle adjustment.
+
+Per frame: the tracks move into it (`tracks`), its pose is solved against the landmarks they carry (PnP),
+and when the tracks show enough parallax since the last keyframe it becomes one: outlier tracks are
+dropped by an essential-matrix fit, new landmarks triangulated, and the window of recent keyframes is
+adjusted (`window`). Without landmarks (at the start, or when the view has moved on: pure rotation, a
+cut) the pose follows the tracks' rotation and the network's translation, and a new map starts from the
+essential matrix once there is parallax again; its baseline gets the network's length at the
+trajectory's scale, so the scale carries over.
+
+Latency: frames between two keyframes are final once the later one is among the window's two fixed
+keyframes (``window - 2`` keyframes later); their poses are then solved again on the landmarks as the
+window left them. A frame is final at the latest ``max_latency`` frames after it arrived (standstill and
+pure rotation make no keyframes). ``flush`` hands out the rest as it stands.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mvoformer.runtime import geometry as G
+from mvoformer.runtime.backend import geometry as V
+from mvoformer.runtime.backend.keyframes import Keyframe, Pending
+from mvoformer.runtime.backend.tracks import REFERENCE_WIDTH, TrackConfig, Tracks, sample
+from mvoformer.runtime.backend.window import WindowConfig, adjust
+from mvoformer.runtime.dis_flow import grey_u8
+from mvoformer.runtime.motion.two_view import rotation_only
+from mvoformer.runtime.stage import Final, FrameRecord
+
+
+@dataclass(frozen=True)
+class BackendConfig:
+    """Pixel values are for 320 px wide frames and scale with the width."""
+
+    window: int = 6  # keyframes adjusted together (the oldest two held fixed)
+    max_latency: int = 40  # frames: the most a pose waits before it is final
+    kf_parallax: float = 16.0  # px: parallax (75th percentile of the tracks) that makes a keyframe
+    init_parallax: float = 10.0  # px: parallax a new map needs between its first two keyframes
+    min_parallax: float = 2.0  # px: below this no keyframe (standstill, pure rotation)
+    min_survival: float = 0.5  # fraction of the last keyframe's tracks alive below which one is made
+    max_gap: int = 8  # frames: with some parallax, a keyframe at least this often
+    min_angle_deg: float = 0.5  # ray angle a landmark needs to be triangulated
+    max_reproj: float = 2.0  # px: triangulated landmarks must reproject this well
+    outlier_px: float = 3.0  # px: a track that reprojects worse after adjustment ends
+    epipolar_px: float = 1.0  # px: essential-matrix inlier threshold
+    min_map_inliers: int = 40  # tracks a new map needs
+    min_pnp: int = 15  # landmarks in view to solve a pose
+    respawn: float = 0.7  # new tracks when fewer than this fraction of the grid has one
+    scale_rate: float = 0.05  # weight of each keyframe step in the long-horizon scale (trajectory / network)
+    tracks: TrackConfig = field(default_factory=TrackConfig)
+    adjustment: WindowConfig = field(default_factory=WindowConfig)
+
+
+def _camera_motion(motion: np.ndarray) -> np.ndarray:
+    """(6,) NED motion of frame t in t-1 -> (4, 4) in the camera convention."""
+    return G.ned_to_camera(G.motions_to_matrices(motion[None]))[0]
+
+
+def _ned_motion(rel: np.ndarray) -> np.ndarray:
+    """(4, 4) motion of frame t in t-1, camera convention -> (6,) NED [t, rotvec], as the pose chain takes it."""
+    return G.matrices_to_motions(G.camera_to_ned(rel[None]))[0]
+
+
+def _uncertainty_weights(uncertainty: np.ndarray | None, xy: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """(M,) observation weights from the pose network's uncertainty map U (1, 1, h, w): its own mask weight
+    1 / (2 U^2), capped at 3 as the network caps it; 1 without a map."""
+    if uncertainty is None:
+        return np.ones(xy.shape[0])
+    u = uncertainty.reshape(uncertainty.shape[-2:]).astype(np.float32)[:, :, None]
+    cell = np.array([u.shape[1] / size[1], u.shape[0] / size[0]])
+    values = sample(u, (xy + 0.5) * cell - 0.5)[:, 0].astype(np.float64)
+    return np.clip(1.0 / (2.0 * np.maximum(values, 1e-3) ** 2), 0.05, 3.0)
+
+
+class BundleAdjustment:
+    """The `TrajectoryStage` of ``--backend ba``."""
+
+    def __init__(self, config: BackendConfig = BackendConfig()):
+        self.config = config
+        self.reset()
+
+    def reset(self) -> None:
+        self.tracks: Tracks | None = None
+        self.keyframes: list[Keyframe] = []
+        self.points: dict[int, np.ndarray] = {}  # landmark per track id, world coordinates (3,)
+        self.pending: deque[Pending] = deque()
+        self.pose = np.eye(4)  # the newest frame's estimate
+        self.emitted = np.eye(4)  # the last final pose handed out
+        self.scale = 1.0  # trajectory units per network translation unit
+        self.mapping = False  # landmarks to track against (False at the start and when the map is lost)
+        self.network = np.eye(4)  # the network's motion since the last keyframe
+        self.frames_since_keyframe = 0
+        self.grey_prev: np.ndarray | None = None
+        self.stats = {"keyframes": 0, "adjustments": 0, "pnp": 0, "no_map": 0, "maps": 0, "forced": 0}
+
+    # ------------------------------------------------------------------ the stage protocol
+    def push(self, record: FrameRecord) -> Final:
+        grey = grey_u8(record.image)
+        if record.pair is None:  # a sequence's first frame: the origin, final at once
+            self._start(record, grey)
+            return [(record, None)]
+        pair = record.pair
+        net = _camera_motion(pair.motion)
+        self.network = self.network @ net
+        self.frames_since_keyframe += 1
+        self.tracks.advance(pair.flow, self.grey_prev, grey, pair.flow_back, pair.uncertainty)
+        self.grey_prev = grey
+        self.pose = self._track(net)
+        before = self.keyframes[-1]
+        self.pending.append(Pending(record, before, np.linalg.inv(before.pose) @ self.pose,
+                                    self.tracks.ids.copy(), self.tracks.xy.copy()))
+        if self.mapping:
+            if self._wants_keyframe():
+                self._add_keyframe(grey, pair.uncertainty)
+        else:
+            self._try_new_map(grey, pair.uncertainty)
+        if len(self.tracks) < self.config.respawn * self.tracks.capacity:
+            self.tracks.spawn(grey)
+        final = self._final()
+        self._forget_landmarks()
+        return final
+
+    def flush(self) -> Final:
+        final = [self._hand_out(p) for p in self.pending]
+        self.pending.clear()
+        return final
+
+    def describe(self) -> str:
+        c = self.config
+        return (f"ba: sliding-window bundle adjustment over flow tracks (GTSAM), {c.window} keyframes; a pose is "
+                f"final {c.window - 2} keyframes after its own, at most {c.max_latency} frames later")
+
+    def summary(self) -> str | None:
+        s = self.stats
+        return (f"{s['keyframes']} keyframes, {s['adjustments']} adjustments, {s['maps']} map start"
+                f"{'s' if s['maps'] != 1 else ''}, {s['no_map']} frames without a map, {s['forced']} poses "
+                f"final by the latency limit")
+
+    # ------------------------------------------------------------------ tracking
+    def _start(self, record: FrameRecord, grey: np.ndarray) -> None:
+        self.reset()
+        self.k = record.intrinsics.matrix()
+        self.px = grey.shape[1] / REFERENCE_WIDTH
+        self.tracks = Tracks(grey.shape, self.config.tracks)
+        self.tracks.spawn(grey)
+        self.grey_prev = grey
+        self._new_keyframe(record.index, None)
+
+    def _track(self, net: np.ndarray) -> np.ndarray:
+        """The new frame's pose: PnP on the landmarks in view, from the previous pose moved by the tracks'
+        own rotation (the network's can be far off in curves) and the network's translation at the
+        trajectory's scale; that prediction itself where there is no map."""
+        t = self.tracks
+        step = net.copy()
+        step[:3, 3] *= self.scale
+        if len(t) >= 20:
+            step[:3, :3] = rotation_only(t.prev_xy, t.xy, self.k)[0].T
+        predicted = self.pose @ step
+        if self.mapping:
+            pose = self._solve(t.ids, t.xy, predicted, kill=True)
+            if pose is not None:
+                self.stats["pnp"] += 1
+                return pose
+            self.mapping = False  # the view has left the map: a new one starts from the next parallax
+        self.stats["no_map"] += 1
+        return predicted
+
+    def _solve(self, ids: np.ndarray, xy: np.ndarray, predicted: np.ndarray, kill: bool = False) -> np.ndarray | None:
+        have = np.fromiter((int(i) in self.points for i in ids), bool, ids.size)
+        if have.sum() < self.config.min_pnp:
+            return None
+        points = np.stack([self.points[int(i)] for i in ids[have]])
+        pose, outliers = V.solve_pnp(points, xy[have], self.k, predicted, self.config.outlier_px * self.px,
+                                     self.config.min_pnp)
+        if kill:
+            self._kill(ids[have][outliers])
+        return pose
+
+    # ------------------------------------------------------------------ keyframes
+    def _common(self, kf: Keyframe) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The tracks seen in ``kf`` and now: ids, their pixels there and now (ids ascend in both)."""
+        t = self.tracks
+        there, now = np.isin(kf.ids, t.ids), np.isin(t.ids, kf.ids)
+        return kf.ids[there], kf.xy[there], t.xy[now]
+
+    def _parallax(self, xa: np.ndarray, xb: np.ndarray) -> float:
+        """75th percentile of the tracks' parallax (the median is all far points in a driving scene)."""
+        return float(np.percentile(V.parallax_px(xa, xb, self.k), 75)) if xa.shape[0] >= 8 else 0.0
+
+    def _wants_keyframe(self) -> bool:
+        c = self.config
+        kf = self.keyframes[-1]
+        ids, xa, xb = self._common(kf)
+        parallax = self._parallax(xa, xb)
+        if parallax >= c.kf_parallax * self.px:
+            return True
+        worn = ids.size < c.min_survival * kf.ids.size or self.frames_since_keyframe >= c.max_gap
+        return parallax >= c.min_parallax * self.px and worn
+
+    def _try_new_map(self, grey: np.ndarray, uncertainty: np.ndarray | None) -> None:
+        """Without a map: once the tracks since the last keyframe show parallax, the essential matrix gives
+        the new keyframe's pose, its baseline the network's length at the trajectory's scale. When those
+        tracks die first (pure rotation, a cut), this frame becomes the keyframe to start from."""
+        c = self.config
+        anchor = self.keyframes[-1]
+        ids, xa, xb = self._common(anchor)
+        if ids.size < c.min_map_inliers or ids.size < 0.3 * anchor.ids.size:
+            self._insert_keyframe(grey, uncertainty, adjust_window=False)
+            return
+        parallax = self._parallax(xa, xb)
+        if parallax < c.init_parallax * self.px and not (
+                parallax >= 2 * c.min_parallax * self.px and self.frames_since_keyframe >= c.max_gap):
+            return
+        found = V.relative_pose(xa, xb, self.k, c.epipolar_px * self.px)
+        if found is None or found[1].sum() < c.min_map_inliers:
+            return
+        rel, inliers = found
+        self._kill(ids[~inliers])
+        rel[:3, 3] *= self.scale * max(float(np.linalg.norm(self.network[:3, 3])), 1e-6)
+        self.pose = anchor.pose @ rel
+        self.stats["maps"] += 1
+        self._insert_keyframe(grey, uncertainty)
+        self.mapping = len(self.points) >= c.min_pnp
+
+    def _add_keyframe(self, grey: np.ndarray, uncertainty: np.ndarray | None) -> None:
+        ids, xa, xb = self._common(self.keyframes[-1])
+        if ids.size >= 15:  # epipolar outliers (moving objects, tracks that jumped an occlusion) end here
+            found = V.relative_pose(xa, xb, self.k, self.config.epipolar_px * self.px)
+            if found is not None:
+                self._kill(ids[~found[1]])
+        self._insert_keyframe(grey, uncertainty)
+
+    def _new_keyframe(self, frame: int, uncertainty: np.ndarray | None) -> Keyframe:
+        t = self.tracks
+        kf = Keyframe(frame, self.pose.copy(), t.ids.copy(), t.xy.copy(),
+                      _uncertainty_weights(uncertainty, t.xy, (t.height, t.width)), self.network.copy(),
+                      self.frames_since_keyframe)
+        self.keyframes.append(kf)
+        self.network = np.eye(4)
+        self.frames_since_keyframe = 0
+        self.stats["keyframes"] += 1
+        return kf
+
+    def _insert_keyframe(self, grey: np.ndarray, uncertainty: np.ndarray | None, adjust_window: bool = True) -> None:
+        """The newest frame becomes a keyframe: bracket the frames since the previous one, slide the
+        window, triangulate, adjust, and give the new keyframe fresh tracks."""
+        c = self.config
+        before = self.keyframes[-1]
+        kf = self._new_keyframe(self.pending[-1].frame, uncertainty)
+        for p in self.pending:
+            if p.before is before and p.after is None and p.frame != kf.frame:
+                p.bracket(kf)
+        self.pending[-1].become(kf)
+        if len(self.keyframes) > c.window:
+            self.keyframes.pop(0)
+        self._triangulate()
+        if adjust_window:
+            adjust(self.keyframes, self.points, self.k, self.px, self.scale, c.adjustment)
+            self.stats["adjustments"] += 1
+            self._drop_outliers()
+            self._update_scale()
+        self.pose = kf.pose.copy()
+        self.tracks.spawn(grey)
+        t = self.tracks
+        kf.ids, kf.xy, kf.weight = t.ids.copy(), t.xy.copy(), _uncertainty_weights(uncertainty, t.xy, (t.height, t.width))
+
+    def _triangulate(self) -> None:
+        """Landmarks for the newest keyframe's tracks that have none, from the oldest window keyframe that
+        saw them, where the rays meet at a usable angle, in front of both cameras, and reproject well."""
+        c = self.config
+        new = self.keyframes[-1]
+        for old in self.keyframes[:-1]:
+            shared = np.isin(old.ids, new.ids)
+            fresh = shared & np.fromiter((int(i) not in self.points for i in old.ids), bool, old.ids.size)
+            if not fresh.any():
+                continue
+            ids, xa = old.ids[fresh], old.xy[fresh]
+            xb = new.xy[np.isin(new.ids, ids)]
+            pts, angle = V.triangulate(old.pose, new.pose, xa, xb, self.k)
+            ok = (angle >= c.min_angle_deg) & (V.depths(old.pose, pts) > 0) & (V.depths(new.pose, pts) > 0)
+            ok &= V.reprojection_px(old.pose, pts, xa, self.k) <= c.max_reproj * self.px
+            ok &= V.reprojection_px(new.pose, pts, xb, self.k) <= c.max_reproj * self.px
+            self.points.update((int(i), p) for i, p in zip(ids[ok], pts[ok]))
+
+    def _drop_outliers(self) -> None:
+        limit = self.config.outlier_px * self.px
+        bad = []
+        for kf in self.keyframes:
+            have = np.fromiter((int(i) in self.points for i in kf.ids), bool, kf.ids.size)
+            if have.any():
+                pts = np.stack([self.points[int(i)] for i in kf.ids[have]])
+                wrong = (V.reprojection_px(kf.pose, pts, kf.xy[have], self.k) > limit) | (V.depths(kf.pose, pts) <= 0)
+                bad.append(kf.ids[have][wrong])
+        if bad:
+            self._kill(np.unique(np.concatenate(bad)))
+
+    def _kill(self, ids: np.ndarray) -> None:
+        """End tracks that proved wrong: the track, its landmark and its keyframe observations."""
+        if ids.size == 0:
+            return
+        self.tracks.kill(ids)
+        for i in ids:
+            self.points.pop(int(i), None)
+        for kf in self.keyframes:
+            kf.drop(ids)
+
+    def _forget_landmarks(self) -> None:
+        """Landmarks no live track and no window keyframe sees (memory stays bounded by the window)."""
+        seen = set(self.tracks.ids.tolist())
+        for kf in self.keyframes:
+            seen.update(kf.ids.tolist())
+        for i in [i for i in self.points if i not in seen]:
+            del self.points[i]
+
+    def _update_scale(self) -> None:
+        """Trajectory units per network unit over a long horizon (a geometric moving average): the network's
+        lengths pull each keyframe step towards it, so the scale cannot wander where geometry is weak."""
+        a, b = self.keyframes[-2], self.keyframes[-1]
+        length = float(np.linalg.norm(b.network[:3, 3]))
+        if length > 1e-9:
+            ratio = float(np.linalg.norm(b.pose[:3, 3] - a.pose[:3, 3])) / length
+            if ratio > 0:
+                rate = self.config.scale_rate
+                self.scale = float(np.exp((1 - rate) * np.log(self.scale) + rate * np.log(ratio)))
+
+    # ------------------------------------------------------------------ output
+    def _final(self) -> Final:
+        """The frames no adjustment will move again (both their keyframes fixed), and any older than
+        ``max_latency``."""
+        kfs = self.keyframes
+        fixed = kfs[1].frame if len(kfs) >= 3 else kfs[0].frame
+        final = []
+        newest = self.pending[-1].frame if self.pending else -1
+        while self.pending:
+            p = self.pending[0]
+            settled = p.before.frame < kfs[0].frame or (p.after is not None and p.after.frame <= fixed)
+            if not settled and newest - p.frame < self.config.max_latency:
+                break
+            self.stats["forced"] += not settled
+            final.append(self._hand_out(self.pending.popleft()))
+        return final
+
+    def _hand_out(self, p: Pending) -> tuple[FrameRecord, np.ndarray]:
+        """The frame's final motion from the last handed-out pose: a keyframe's pose is the window's, any
+        other frame's is solved again on the landmarks as they are now."""
+        pose = p.pose()
+        if p.before.frame != p.frame:
+            solved = self._solve(p.ids, p.xy, pose)
+            pose = pose if solved is None else solved
+        rel = np.linalg.inv(self.emitted) @ pose
+        self.emitted = pose
+        return p.record, _ned_motion(rel)

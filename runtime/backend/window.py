@@ -1,0 +1,110 @@
+"""Sliding-window bundle adjustment over the recent keyframes, with GTSAM (Levenberg-Marquardt).
+
+Variables: the window's keyframe poses (camera-to-world Pose3) and the landmarks at least two of them see
+(Point3). Factors:
+- the reprojection of every observation (GenericProjectionFactorCal3_S2), Huber-robust, its sigma scaled
+  by the observation's weight (the pose network's uncertainty, where it has one);
+- the network's motion between consecutive keyframes as a prior (BetweenFactorPose3): its rotation, the
+  direction of its translation, and its length at the trajectory's scale, each with its own sigma (a
+  covariance long along the measured direction: the network is trained on directions only);
+- the gauge: the two oldest keyframes fixed (their distance carries the trajectory's scale from earlier
+  windows); a two-keyframe window fixes the first and keeps the distance between them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import gtsam
+import numpy as np
+
+from mvoformer.runtime.backend.keyframes import Keyframe
+
+POINT_KEY = 1 << 32  # landmark keys follow the pose keys 0, 1, ... of the window
+
+
+@dataclass(frozen=True)
+class WindowConfig:
+    sigma_px: float = 1.0  # reprojection sigma, px at 320 px width
+    huber: float = 1.5  # in sigmas
+    prior_rot_deg: float = 1.0  # the network's rotation, per frame between the keyframes (sqrt-grown)
+    prior_dir_deg: float = 10.0  # the network's translation direction, per keyframe step
+    prior_len: float = 0.5  # the network's translation length at the trajectory's scale, relative
+    max_points: int = 300
+    iterations: int = 5
+
+
+def _pose3(m: np.ndarray) -> gtsam.Pose3:
+    return gtsam.Pose3(gtsam.Rot3(m[:3, :3]), m[:3, 3])
+
+
+def network_prior_covariance(direction: np.ndarray, length: float, frames: int, config: WindowConfig) -> np.ndarray:
+    """(6, 6) covariance of a Pose3 between-factor in GTSAM's tangent order [rotation, translation]; the
+    translation block is tight across ``direction`` (in the measured pose's frame, where GTSAM expresses the
+    error) and loose along it."""
+    d = direction / max(float(np.linalg.norm(direction)), 1e-12)
+    across = (length * np.tan(np.radians(config.prior_dir_deg))) ** 2
+    along = (config.prior_len * length) ** 2
+    cov = np.zeros((6, 6))
+    cov[:3, :3] = np.eye(3) * (np.radians(config.prior_rot_deg) ** 2 * max(frames, 1))
+    cov[3:, 3:] = across * (np.eye(3) - np.outer(d, d)) + along * np.outer(d, d)
+    return cov
+
+
+def _landmarks(keyframes: list[Keyframe], points: dict[int, np.ndarray], max_points: int) -> np.ndarray:
+    """Ids of the landmarks two or more window keyframes see, the most seen first, at most max_points."""
+    ids = np.concatenate([kf.ids for kf in keyframes])
+    known = np.fromiter((int(i) in points for i in ids), bool, ids.size)
+    unique, counts = np.unique(ids[known], return_counts=True)
+    order = np.argsort(-counts, kind="stable")
+    return np.sort(unique[order][counts[order] >= 2][:max_points])
+
+
+def adjust(keyframes: list[Keyframe], points: dict[int, np.ndarray], k: np.ndarray, px: float, scale: float,
+           config: WindowConfig = WindowConfig()) -> dict:
+    """Optimise the window in place: the keyframes' poses and the landmarks they share. ``px``: pixels per
+    pixel at 320 px width; ``scale``: trajectory units per network unit. Returns what it did."""
+    cal = gtsam.Cal3_S2(k[0, 0], k[1, 1], 0.0, k[0, 2], k[1, 2])
+    graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+    huber = gtsam.noiseModel.mEstimator.Huber.Create(config.huber)
+    noises: dict[float, object] = {}
+    used = _landmarks(keyframes, points, config.max_points)
+    for i in used:
+        values.insert(POINT_KEY + int(i), points[int(i)])
+    observations = 0
+    for a, kf in enumerate(keyframes):
+        values.insert(a, _pose3(kf.pose))
+        seen = np.isin(kf.ids, used)
+        sigmas = np.round(config.sigma_px * px / np.sqrt(np.maximum(kf.weight[seen], 1e-3)), 2)
+        for i, uv, sigma in zip(kf.ids[seen], kf.xy[seen], sigmas):
+            noise = noises.get(sigma)
+            if noise is None:
+                noise = noises[sigma] = gtsam.noiseModel.Robust.Create(huber, gtsam.noiseModel.Isotropic.Sigma(2, sigma))
+            graph.add(gtsam.GenericProjectionFactorCal3_S2(uv, noise, a, POINT_KEY + int(i), cal))
+        observations += int(seen.sum())
+    fixed = gtsam.noiseModel.Isotropic.Sigma(6, 1e-6)
+    graph.add(gtsam.PriorFactorPose3(0, _pose3(keyframes[0].pose), fixed))
+    if len(keyframes) >= 3:
+        graph.add(gtsam.PriorFactorPose3(1, _pose3(keyframes[1].pose), fixed))
+    elif len(keyframes) == 2:
+        d01 = float(np.linalg.norm(keyframes[1].pose[:3, 3] - keyframes[0].pose[:3, 3]))
+        graph.add(gtsam.RangeFactorPose3(0, 1, d01, gtsam.noiseModel.Isotropic.Sigma(1, max(1e-4 * d01, 1e-9))))
+    for a in range(1, len(keyframes)):
+        kf = keyframes[a]
+        measured = kf.network.copy()
+        measured[:3, 3] *= scale
+        length = float(np.linalg.norm(measured[:3, 3]))
+        if length < 1e-9:
+            continue
+        direction = measured[:3, :3].T @ measured[:3, 3]  # in the measured pose's frame
+        cov = network_prior_covariance(direction, length, kf.network_frames, config)
+        graph.add(gtsam.BetweenFactorPose3(a - 1, a, _pose3(measured), gtsam.noiseModel.Gaussian.Covariance(cov)))
+    params = gtsam.LevenbergMarquardtParams()
+    params.setMaxIterations(config.iterations)
+    optimizer = gtsam.LevenbergMarquardtOptimizer(graph, values, params)
+    result = optimizer.optimize()
+    for a, kf in enumerate(keyframes):
+        kf.pose = result.atPose3(a).matrix()
+    for i in used:
+        points[int(i)] = result.atPoint3(POINT_KEY + int(i))
+    return {"observations": observations, "points": int(used.size), "iterations": optimizer.iterations()}

@@ -82,11 +82,10 @@ def adjust(keyframes: list[Keyframe], points: dict[int, np.ndarray], k: np.ndarr
                 noise = noises[sigma] = gtsam.noiseModel.Robust.Create(huber, gtsam.noiseModel.Isotropic.Sigma(2, sigma))
             graph.add(gtsam.GenericProjectionFactorCal3_S2(uv, noise, a, POINT_KEY + int(i), cal))
         observations += int(seen.sum())
-    fixed = gtsam.noiseModel.Isotropic.Sigma(6, 1e-6)
-    graph.add(gtsam.PriorFactorPose3(0, _pose3(keyframes[0].pose), fixed))
-    if len(keyframes) >= 3:
-        graph.add(gtsam.PriorFactorPose3(1, _pose3(keyframes[1].pose), fixed))
-    elif len(keyframes) == 2:
+    held = 2 if len(keyframes) >= 3 else 1
+    for a in range(held):
+        graph.add(gtsam.PriorFactorPose3(a, _pose3(keyframes[a].pose), gtsam.noiseModel.Isotropic.Sigma(6, 1e-6)))
+    if len(keyframes) == 2:
         d01 = float(np.linalg.norm(keyframes[1].pose[:3, 3] - keyframes[0].pose[:3, 3]))
         graph.add(gtsam.RangeFactorPose3(0, 1, d01, gtsam.noiseModel.Isotropic.Sigma(1, max(1e-4 * d01, 1e-9))))
     for a in range(1, len(keyframes)):
@@ -103,7 +102,7 @@ def adjust(keyframes: list[Keyframe], points: dict[int, np.ndarray], k: np.ndarr
     params.setMaxIterations(config.iterations)
     optimizer = gtsam.LevenbergMarquardtOptimizer(graph, values, params)
     result = optimizer.optimize()
-    for a, kf in enumerate(keyframes):
+    for a, kf in enumerate(keyframes[held:], held):  # the held ones keep their poses exactly
         kf.pose = result.atPose3(a).matrix()
     for i in used:
         points[int(i)] = result.atPoint3(POINT_KEY + int(i))

@@ -1,0 +1,150 @@
+"""The back end on sequences with known poses, rendered by our generator and tracked by the bundled default
+model (DIS flow + the pose network, torch-free): one consistent scale where the raw chain has none, pure
+rotation and standstill keep the scale, memory stays flat over a stream longer than the window, and
+without GTSAM the run says so in one line and chains the network's motions."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import tracemalloc
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from mvoformer.models.synthetic.camera import MotionKind
+from mvoformer.models.synthetic.render import render
+from mvoformer.models.synthetic.sequence import SequenceSpec, plan_sequence
+from mvoformer.runtime import geometry as G
+from mvoformer.runtime.backend.stage import BackendConfig, BundleAdjustment
+from mvoformer.runtime.odometry import Odometry
+from mvoformer.runtime.pose_chain import PoseChain
+
+ROOT = Path(__file__).resolve().parents[3]
+SAMPLE = ROOT / "benchmarks" / "sample"
+
+
+def pan(degrees: float) -> np.ndarray:
+    """(3, 3) rotation about the camera's y axis (down): turning right."""
+    return G.rotvec_to_matrix(np.array([[0.0, np.radians(degrees), 0.0]]))[0]
+
+
+def track(plan, poses: np.ndarray, backend: str = "ba") -> tuple[np.ndarray, np.ndarray]:
+    """Render the plan's scene at ``poses`` and track it -> (N, 4, 4) poses, and the raw motions chained."""
+    k = plan.camera.intrinsics
+    vo = Odometry(intrinsics=(k.fx, k.fy, k.cx, k.cy), backend=backend)
+    out = []
+    for i, pose in enumerate(poses):
+        rgb = render(plan.scene, plan.camera, pose, min(i, len(plan.poses) - 1), 1)[0]
+        out += vo.track(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), i / 10.0)
+    out += vo.finish()
+    assert [p.timestamp for p in out] == [i / 10.0 for i in range(len(poses))]  # every frame, in order
+    chain = PoseChain()
+    raw = [chain.pose] + [chain.step(p.motion) for p in out[1:]]
+    return np.stack([p.matrix for p in out]), np.stack(raw)
+
+
+def steps(poses: np.ndarray) -> np.ndarray:
+    return np.linalg.norm(np.diff(poses[:, :3, 3], axis=0), axis=1)
+
+
+def rotation_errors(est: np.ndarray, gt: np.ndarray) -> np.ndarray:
+    """(N - 1,) degrees between estimated and true frame-to-frame rotations."""
+    e, g = G.relative_motions(est), G.relative_motions(gt)
+    return np.degrees(np.linalg.norm(G.matrix_to_rotvec(np.transpose(g[:, :3, :3], (0, 2, 1)) @ e[:, :3, :3]), axis=1))
+
+
+def scale_spread(est: np.ndarray, gt: np.ndarray, window: int = 5) -> float:
+    """Spread (std / median) of the estimated-to-true length ratio of 5-frame stretches: 0 for one scale."""
+    kernel = np.ones(window)
+    ratio = np.convolve(steps(est), kernel, "valid") / np.convolve(steps(gt), kernel, "valid")
+    return float(np.std(ratio) / np.median(ratio))
+
+
+@pytest.mark.parametrize("kind, seed", [(MotionKind.AERIAL, 9002), (MotionKind.HANDHELD, 9001)])
+def test_one_consistent_scale_where_the_raw_chain_has_none(kind, seed):
+    plan = plan_sequence(SequenceSpec(kind, 40, 240, 320, seed, fps=10.0))
+    est, raw = track(plan, plan.poses)
+    ba, chained = scale_spread(est, plan.poses), scale_spread(raw, plan.poses)
+    assert ba < 0.05, ba  # measured 0.009 (aerial) and 0.011 (hand-held)
+    assert chained > 3 * ba, (chained, ba)  # the network's lengths: 0.15 and 0.26
+
+
+@pytest.fixture(scope="module")
+def road():
+    return plan_sequence(SequenceSpec(MotionKind.DRIVING, 60, 240, 320, 9003, fps=10.0))
+
+
+def test_standstill_keeps_the_scale(road):
+    p = road.poses
+    poses = np.concatenate([p[:15], np.repeat(p[14:15], 15, axis=0), p[15:30]])  # drive, stop 1.5 s, drive on
+    est, raw = track(road, poses)
+    s = steps(est)
+    before, still, after = np.median(s[:14]), s[14:29], np.median(s[29:])
+    assert still.max() < 0.05 * before, (still.max(), before)  # measured 0.016; the network says 0.03-0.2
+    assert steps(raw)[14:29].min() > still.max()
+    assert abs(after / before - 1) < 0.2, (before, after)
+
+
+def test_pure_rotation_keeps_the_scale_and_follows_the_rotation(road):
+    p = road.poses
+    turn = [p[14].copy() for _ in range(20)]
+    for k in range(20):  # pan 20 deg right and back, standing
+        turn[k][:3, :3] = (turn[k - 1] if k else p[14])[:3, :3] @ pan(2.0 if k < 10 else -2.0)
+    poses = np.concatenate([p[:15], np.stack(turn), p[15:25]])
+    est, raw = track(road, poses)
+    s = steps(est)
+    before, turning, after = np.median(s[:14]), s[14:34], np.median(s[34:])
+    assert np.median(turning) < 0.15 * before, (np.median(turning), before)  # measured 0.05
+    err, err_raw = rotation_errors(est, poses)[14:34].mean(), rotation_errors(raw, poses)[14:34].mean()
+    assert err < 0.3 * err_raw, (err, err_raw)  # measured 0.04 against the network's 0.51 deg per frame
+    assert abs(after / before - 1) < 0.25, (before, after)
+
+
+@pytest.mark.slow  # 240 frames, the later ones under tracemalloc: ~20 s on 2 cores
+def test_memory_stays_flat_over_a_stream_longer_than_the_window():
+    """The sample clip forwards, backwards and forwards (240 frames): what the stage holds is bounded, and
+    the memory traced from frame 60 on does not grow from frame 100 to the end."""
+    cap = cv2.VideoCapture(str(SAMPLE / "clip.mp4"))
+    frames = []
+    while True:
+        ok, frame = cap.read()
+        if not ok:
+            break
+        frames.append(frame)
+    stream = frames + frames[::-1] + frames  # (240 frames)
+    k = tuple(float(v) for v in (SAMPLE / "intrinsics.txt").read_text().split())
+    stage = BundleAdjustment()
+    vo = Odometry(intrinsics=k, backend=stage)
+    config, held, out = BackendConfig(), {}, 0
+    for i, frame in enumerate(stream):
+        if i == 60:
+            tracemalloc.start()
+        out += len(vo.track(frame, i / 10.0))
+        assert len(stage.keyframes) <= config.window and len(stage.pending) <= config.max_latency + 1
+        assert len(stage.points) <= config.window * stage.tracks.capacity
+        if i in (100, len(stream) - 1):
+            held[i] = tracemalloc.get_traced_memory()[0]
+    tracemalloc.stop()
+    out += len(vo.finish())
+    assert out == len(stream)
+    assert held[len(stream) - 1] - held[100] < 1_000_000, held  # bytes, over 139 more frames
+
+
+def test_without_gtsam_the_run_says_so_and_chains_the_network(tmp_path):
+    """gtsam made unimportable: one warning line, the header says none, the poses are --backend none's."""
+    code = ("import sys; sys.modules['gtsam'] = None\n"
+            "from mvoformer.cli.run import main; main()")
+    args = [str(SAMPLE / "clip.mp4"), "--intrinsics", str(SAMPLE / "intrinsics.txt"), "--max-frames", "12"]
+    done = subprocess.run([sys.executable, "-c", code, *args, "-o", str(tmp_path / "a.txt")],
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    warnings = [line for line in done.stderr.splitlines() if line.strip()]
+    assert len(warnings) == 1 and warnings[0].startswith("warning: --backend ba needs GTSAM, which does not import here")
+    reference = subprocess.run([sys.executable, "-m", "mvoformer.cli.run", *args, "-o", str(tmp_path / "b.txt"),
+                                "--backend", "none"], capture_output=True, text=True)
+    assert reference.returncode == 0, reference.stderr
+    assert (tmp_path / "a.txt").read_text() == (tmp_path / "b.txt").read_text()
+    assert "# backend: none:" in (tmp_path / "a.txt").read_text()

@@ -1,0 +1,66 @@
+"""The window's bundle adjustment: exact observations pull perturbed keyframes back to the truth with the
+two oldest held, and without landmarks the network's motions alone place the keyframes."""
+
+import numpy as np
+
+from mvoformer.runtime import geometry as G
+from mvoformer.runtime.backend import geometry as V
+from mvoformer.runtime.backend.keyframes import Keyframe
+from mvoformer.runtime.backend.window import WindowConfig, adjust, network_prior_covariance
+
+K = np.array([[300.0, 0.0, 160.0], [0.0, 300.0, 120.0], [0.0, 0.0, 1.0]])
+
+
+def pose(rotvec, t) -> np.ndarray:
+    return G.se3(G.rotvec_to_matrix(np.asarray(rotvec, float)[None]), np.asarray(t, float)[None])[0]
+
+
+def window(truth: list[np.ndarray], points: np.ndarray, network: list[np.ndarray]) -> list[Keyframe]:
+    kfs = []
+    for a, p in enumerate(truth):
+        cw = V.world_to_camera(p)
+        xy = V.project(points @ cw[:3, :3].T + cw[:3, 3], K)
+        ids = np.arange(points.shape[0])
+        kfs.append(Keyframe(a, p.copy(), ids, xy, np.ones(ids.size), network[a], 1))
+    return kfs
+
+
+def test_exact_observations_restore_perturbed_keyframes_and_landmarks():
+    rng = np.random.default_rng(0)
+    points = np.c_[rng.uniform(-4, 4, 120), rng.uniform(-2, 2, 120), rng.uniform(5, 25, 120)]
+    truth = [pose([0.0, 0.01 * a, 0.0], [0.1 * a, 0.0, 0.8 * a]) for a in range(5)]
+    network = [np.eye(4)] + [np.linalg.inv(truth[a - 1]) @ truth[a] for a in range(1, 5)]
+    kfs = window(truth, points, network)
+    for kf in kfs[2:]:  # the free keyframes start 1 deg and 10 cm off
+        kf.pose = kf.pose @ pose([0.0, 0.017, 0.0], [0.1, 0.0, 0.0])
+    landmarks = {i: p + rng.normal(0, 0.2, 3) for i, p in enumerate(points)}
+    done = adjust(kfs, landmarks, K, px=1.0, scale=1.0, config=WindowConfig(iterations=20))
+    assert done["points"] == 120 and done["observations"] == 600
+    for kf, p in zip(kfs, truth):
+        np.testing.assert_allclose(kf.pose, p, atol=1e-4)
+    np.testing.assert_allclose(np.stack([landmarks[i] for i in range(120)]), points, atol=1e-2)
+    np.testing.assert_array_equal(kfs[0].pose, truth[0])  # the gauge: held exactly
+    np.testing.assert_allclose(kfs[1].pose, truth[1], atol=1e-9)
+
+
+def test_without_landmarks_the_network_prior_places_the_keyframes():
+    step = pose([0.0, 0.02, 0.0], [0.0, 0.0, 1.0])
+    truth = [np.eye(4), step, step @ step, step @ step @ step]
+    kfs = window(truth, np.zeros((0, 3)), [np.eye(4), step, step, step])
+    kfs[2].pose = kfs[2].pose @ pose([0.0, 0.05, 0.0], [0.5, 0.0, 0.3])
+    kfs[3].pose = kfs[2].pose @ step
+    adjust(kfs, {}, K, px=1.0, scale=2.0, config=WindowConfig(iterations=50))
+    # at scale 2 the network's unit step is 2 long: keyframes 2 and 3 follow the measured motions
+    for a in (2, 3):
+        rel = np.linalg.inv(kfs[a - 1].pose) @ kfs[a].pose
+        np.testing.assert_allclose(rel[:3, :3], step[:3, :3], atol=1e-6)
+        np.testing.assert_allclose(rel[:3, 3], 2.0 * step[:3, 3], atol=1e-5)
+
+
+def test_the_prior_is_long_along_the_direction_and_tight_across():
+    config = WindowConfig(prior_rot_deg=1.0, prior_dir_deg=10.0, prior_len=0.5)
+    cov = network_prior_covariance(np.array([0.0, 0.0, 2.0]), 2.0, frames=4, config=config)
+    np.testing.assert_allclose(np.diag(cov[:3, :3]), np.radians(1.0) ** 2 * 4)
+    np.testing.assert_allclose(cov[5, 5], (0.5 * 2.0) ** 2)  # along z, the direction
+    np.testing.assert_allclose(cov[3, 3], (2.0 * np.tan(np.radians(10.0))) ** 2)  # across
+    assert np.allclose(cov[3:, 3:], cov[3:, 3:].T) and np.all(np.linalg.eigvalsh(cov) > 0)

@@ -1,11 +1,14 @@
-"""The two methods of the accuracy benchmark on one decoded sequence, and their scores.
+"""The methods of the accuracy benchmark on one decoded sequence, and their scores.
 
-network:   `runtime.odometry.Odometry` with the model directory, ``--scale network`` (translation as predicted).
-classical: the same `Odometry` with the classical motion source (`runtime.motion.classical.ClassicalMotion`:
-           DIS flow -> essential matrix -> recoverPose) at the model's input size, so both see the same
-           preprocessed pixels; its steps have unit length.
+network:      `runtime.odometry.Odometry` with the model directory, ``--scale network`` (translation as
+              predicted), ``--backend none``: the network's motions chained as the official code does.
+network_ba:   the same with the geometric back end (``--backend ba``, the default of mvo-run).
+classical:    the same `Odometry` with the classical motion source (`runtime.motion.classical.ClassicalMotion`:
+              DIS flow -> essential matrix -> recoverPose) at the model's input size, so both see the same
+              preprocessed pixels; its steps have unit length. ``--backend none``.
+classical_ba: the classical motions behind the same back end.
 
-Both go through the runtime's one tracking loop (`runtime.run.loop.track_frames`).
+All go through the runtime's one tracking loop (`runtime.run.loop.track_frames`).
 
 Scores (`score`), each computed on its own so that one that cannot be (a Sim(3) alignment of an estimate
 that never moves, no RPE pair) is reported with its reason while the others still are:
@@ -27,6 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from mvoformer.runtime.backend import Backend
 from mvoformer.runtime.evaluation import EvaluationError, evaluate
 from mvoformer.runtime.frames import Frame
 from mvoformer.runtime.model_dir import ModelSpec
@@ -39,7 +43,9 @@ from mvoformer.runtime.trajectory import Trajectory
 from benchmarks._accuracy_sequences import EvalSequence
 from benchmarks.classical import motion_summary
 
-METHODS = ("network", "classical")
+METHODS = ("network", "network_ba", "classical", "classical_ba")
+SOURCE_BACKEND = {"network": ("network", Backend.NONE), "network_ba": ("network", Backend.BA),
+                  "classical": ("classical", Backend.NONE), "classical_ba": ("classical", Backend.BA)}
 METRICS = ("ate_sim3_m", "ate_gt_scale_m", "rpe_rot_deg", "mean_translation", "mean_rotation_deg", "fps")
 
 
@@ -66,23 +72,30 @@ def track_all(vo: Odometry, seq: EvalSequence) -> tuple[Trajectory, np.ndarray, 
     return poses.trajectory(), poses.motion_array(), seconds
 
 
-def run_network(seq: EvalSequence, spec: ModelSpec, device: str, threads: int) -> MethodRun:
+def _backend_details(vo: Odometry) -> dict:
+    stats = getattr(vo.stage, "stats", None)
+    return {"backend": vo.stage.describe(), **({"backend_stats": dict(stats)} if stats else {})}
+
+
+def run_network(seq: EvalSequence, spec: ModelSpec, device: str, threads: int,
+                backend: Backend = Backend.NONE) -> MethodRun:
     vo = Odometry(spec, intrinsics=seq.intrinsics, distortion=seq.distortion, device=device, threads=threads,
-                  scale=ScaleMode.NETWORK)
+                  scale=ScaleMode.NETWORK, backend=backend)
     trajectory, motions, seconds = track_all(vo, seq)
-    return MethodRun(trajectory, motions, seconds, {"providers": vo.providers,
-                                                             "stage_ms_per_call": vo.times.ms_per_call()})
+    return MethodRun(trajectory, motions, seconds, {"providers": vo.providers, **_backend_details(vo),
+                                                     "stage_ms_per_call": vo.times.ms_per_call()})
 
 
-def run_baseline(seq: EvalSequence, input_size: tuple[int, int]) -> MethodRun:
+def run_baseline(seq: EvalSequence, input_size: tuple[int, int], backend: Backend = Backend.NONE) -> MethodRun:
     source = ClassicalMotion(input_size)
     vo = Odometry(intrinsics=seq.classical_intrinsics, distortion=seq.distortion, scale=ScaleMode.NETWORK,
-                  motion=source)
+                  motion=source, backend=backend)
     trajectory, motions, seconds = track_all(vo, seq)
     source.stats.seconds = source.stats.cpu_seconds = seconds  # summary() reads them; only wall time is measured
     s = source.stats.summary()
-    keep = ("pairs", "degenerate", "degenerate_by_reason", "mean_points", "mean_inliers", "stage_ms_per_call")
-    return MethodRun(trajectory, motions, seconds, {k: s[k] for k in keep if k in s})
+    keep = ("pairs", "degenerate", "degenerate_by_reason", "mean_points", "mean_inliers")
+    return MethodRun(trajectory, motions, seconds, {**{k: s[k] for k in keep if k in s}, **_backend_details(vo),
+                                                     "stage_ms_per_call": vo.times.ms_per_call()})
 
 
 def _one_line(error: BaseException) -> str:
@@ -145,7 +158,9 @@ def run_and_score(method: str, seq: EvalSequence, spec: ModelSpec, device: str, 
     with that reason (never an exception)."""
     t0 = time.perf_counter()
     try:
-        run = run_network(seq, spec, device, threads) if method == "network" else run_baseline(seq, spec.input_size)
+        source, backend = SOURCE_BACKEND[method]
+        run = run_network(seq, spec, device, threads, backend) if source == "network" else \
+            run_baseline(seq, spec.input_size, backend)
     except Exception as error:  # noqa: BLE001 - a failed method is a row of n/a, not a failed benchmark
         reason = _one_line(error)
         return {"metrics": {m: None for m in METRICS}, "errors": {m: reason for m in METRICS}, "error": reason,

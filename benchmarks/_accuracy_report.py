@@ -1,5 +1,5 @@
 """The accuracy table: per-sequence records -> rows (shared clips, synthetic per kind, synthetic mean) ->
-markdown with the two methods side by side, a footnote for every cell that could not be computed.
+markdown with a line per method under each row, a footnote for every cell that could not be computed.
 
 A row over several sequences holds the mean of each score over the sequences where it was computed;
 a sequence left out of a mean is named in a footnote on that cell.
@@ -13,10 +13,11 @@ import numpy as np
 
 from benchmarks._accuracy_methods import METHODS, METRICS
 
-METHOD_LABELS = {"network": "MVOFormer", "classical": "classical"}
-METHOD_SHORT = {"network": "net", "classical": "cv"}
+METHOD_LABELS = {"network": "MVOFormer", "network_ba": "MVOFormer + back end", "classical": "classical",
+                 "classical_ba": "classical + back end"}
+METHOD_SHORT = {"network": "net", "network_ba": "net+BA", "classical": "cv", "classical_ba": "cv+BA"}
 METRIC_TITLES = {
-    "ate_sim3_m": "ATE Sim(3) m",
+    "ate_sim3_m": "ATE Sim(3), no GT scale, m",
     "ate_gt_scale_m": "ATE GT scale m",
     "rpe_rot_deg": "rot. err. deg/frame",
     "mean_translation": "est. m/frame",
@@ -107,16 +108,16 @@ class Footnotes:
 
 
 def markdown_table(rows: list[Row], notes: Footnotes) -> list[str]:
-    header = ["sequence", "frames", "GT m/frame", "GT deg/frame"]
-    header += [f"{METRIC_TITLES[m]}, {METHOD_SHORT[method]}" for m in METRICS for method in METHODS]
-    lines = ["| " + " | ".join(header) + " |", "|" + "|".join(["---"] + ["---:"] * (len(header) - 1)) + "|"]
+    """A line per row and method: the row's label and ground truth on its first line only."""
+    header = ["sequence", "frames", "GT m/frame", "GT deg/frame", "method"] + [METRIC_TITLES[m] for m in METRICS]
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join(["---"] * 2 + ["---:"] * 2 + ["---"] + ["---:"] * len(METRICS)) + "|"]
     for row in rows:
-        cells = [row.label, _frames_cell(row.frames), fmt(row.gt["mean_translation_m"], ""),
-                 fmt(row.gt["mean_rotation_deg"], "")]
-        for m in METRICS:
-            for method in METHODS:
-                cells.append(fmt(row.values[method][m], m) + notes.ref(row.left_out[method][m]))
-        lines.append("| " + " | ".join(cells) + " |")
+        for i, method in enumerate(METHODS):
+            cells = [row.label, _frames_cell(row.frames), fmt(row.gt["mean_translation_m"], ""),
+                     fmt(row.gt["mean_rotation_deg"], "")] if i == 0 else ["", "", "", ""]
+            cells.append(METHOD_SHORT[method])
+            cells += [fmt(row.values[method][m], m) + notes.ref(row.left_out[method][m]) for m in METRICS]
+            lines.append("| " + " | ".join(cells) + " |")
     return lines
 
 
@@ -127,7 +128,7 @@ def static_lines(records: list[dict]) -> list[str]:
         if not r.get("static"):
             continue
         gt = r.get("gt") or {}
-        net, cv = (r["methods"][m]["metrics"] for m in METHODS)
+        net, cv = (r["methods"][m]["metrics"] for m in ("network", "classical"))
         if gt.get("mean_translation_m") is None or net["mean_translation"] is None:
             out.append(f"Static clip {r['name']}: the estimated motion per frame could not be computed.")
             continue
@@ -150,12 +151,14 @@ def markdown(rows: list[Row], records: list[dict], model_line: str) -> str:
     """The README block: table, legend, static-clip figure, footnotes."""
     notes = Footnotes()
     lines = markdown_table(rows, notes)
-    lines += ["", f"net: {METHOD_LABELS['network']} ({model_line}, scale network); cv: classical OpenCV baseline "
-              "(DIS flow, essential matrix, recoverPose; unit steps) on the same preprocessed frames. "
-              "ATE: RMSE after Sim(3) alignment; GT scale: every estimated step rescaled to the ground-truth step "
-              "first (TartanVO protocol); rot. err.: mean RPE rotation over consecutive frames; est. m/frame, "
-              "deg/frame: mean raw estimated motion per frame; frames/s: tracking only. A footnote on a mean names "
-              "the sequences left out of it."]
+    lines += ["", f"net: {METHOD_LABELS['network']} ({model_line}, scale network, --backend none: the network's "
+              "motions chained as the official code does); cv: classical OpenCV baseline (DIS flow, essential matrix, "
+              "recoverPose; unit steps) on the same preprocessed frames; +BA: behind the geometric back end "
+              "(--backend ba, mvo-run's default). ATE: RMSE after Sim(3) alignment, one global scale and no ground "
+              "truth otherwise; GT scale: every estimated step rescaled to the ground-truth step first (TartanVO "
+              "protocol); rot. err.: mean RPE rotation over consecutive frames; est. m/frame, deg/frame: mean raw "
+              "motion per frame of the motion source (the back end's input); frames/s: tracking only. A footnote "
+              "on a mean names the sequences left out of it."]
     static = static_lines(records)
     if static:
         lines += [""] + static

@@ -48,7 +48,8 @@ class SharedClip:
 
 
 SHARED_CLIPS = (SharedClip("kitti_seq1", DatasetKind.KITTI),
-                SharedClip("euroc_v101_micro", DatasetKind.EUROC, static=True))
+                SharedClip("euroc_v101_micro", DatasetKind.EUROC, static=True),
+                SharedClip("rgbd_dataset_freiburg1_rpy_150", DatasetKind.TUM))  # hand-held, almost pure rotation
 
 
 @dataclass(frozen=True, eq=False)

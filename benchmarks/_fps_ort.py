@@ -34,7 +34,9 @@ class Step:
 
 class OrtSide:
     def __init__(self, model_dir: str | Path, clip: Clip, device: str, threads: int) -> None:
-        self.vo = Odometry(model_dir, intrinsics=clip.intrinsics, device=device, threads=threads, bgr=clip.bgr)
+        # The network chain alone (the back end's cost is measured on its own: benchmarks._fps_backend)
+        self.vo = Odometry(model_dir, intrinsics=clip.intrinsics, device=device, threads=threads, bgr=clip.bgr,
+                           backend="none")
 
     @property
     def providers(self) -> list[str]:

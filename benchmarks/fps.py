@@ -41,6 +41,7 @@ from mvoformer.runtime.errors import one_line_errors
 from mvoformer.runtime.model_dir import load_model_dir
 from mvoformer.runtime.preprocess import Preprocessor
 
+from benchmarks import _fps_backend as backend_mod
 from benchmarks import _fps_frames as frames_mod
 from benchmarks import _fps_models as models_mod
 from benchmarks import _fps_report as report
@@ -76,6 +77,7 @@ class FpsOptions:
     rebuild: bool = False
     seed: int = 0
     omp_wait_policy: str = "passive"
+    backend_cost: bool = True
 
 
 def log(message: str) -> None:
@@ -134,6 +136,9 @@ def run_benchmark(opts: FpsOptions) -> dict:
                                              spec.input_size)
     if opts.profile:
         record["profile"] = _profile(spec, clip, opts)
+    if opts.backend_cost:
+        log("the back end's cost: the default model on the sample clip, --backend none against ba")
+        record["backend_cost"] = backend_mod.measure(threads=opts.threads)
     return record
 
 
@@ -336,10 +341,12 @@ def main_command(
     seed: int = typer.Option(0, "--seed", help="Seed of the random weights (and of synthetic frames)."),
     omp_wait_policy: str = typer.Option("passive", "--omp-wait-policy", help="torch's OpenMP threads between "
                                         "ops: passive (as the ORT sessions), active, or unset (environment)."),
+    backend_cost: bool = typer.Option(True, "--backend-cost/--no-backend-cost", help="Also time the geometric back "
+                                      "end on the default model (240x320, the sample clip)."),
 ) -> None:
     """Benchmark, print the markdown table and write the JSON record."""
     opts = FpsOptions(model, mvoformer, sea_raft, dinov3, sea_raft_variant, pairs, warmup, block, threads, device,
-                      frames, skip_torch, tiny, profile, probes, cache_dir, rebuild, seed, omp_wait_policy)
+                      frames, skip_torch, tiny, profile, probes, cache_dir, rebuild, seed, omp_wait_policy, backend_cost)
     t0 = time.perf_counter()
     record = run_benchmark(opts)
     record["wall_seconds"] = round(time.perf_counter() - t0, 1)
@@ -351,6 +358,8 @@ def main_command(
     typer.echo(record["markdown"])
     if record.get("profile"):
         typer.echo("\nORT profile (kernel time per run, top operator types):\n" + profile_lines(record["profile"]))
+    if record.get("backend_cost"):
+        typer.echo("\nThe geometric back end:\n" + backend_mod.markdown(record["backend_cost"]))
     typer.echo(f"\nrecord: {out}")
 
 

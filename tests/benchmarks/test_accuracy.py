@@ -36,10 +36,19 @@ def invoke(args: list[str]) -> str:
     return result.output
 
 
-def table_rows(markdown: str) -> dict[str, list[str]]:
-    """{row label: cells} of the markdown table (header and rule excluded)."""
+def table_rows(markdown: str) -> dict[tuple[str, str], list[str]]:
+    """{(row label, method): cells after the label} of the markdown table (header and rule excluded); a
+    row's label stands on its first method's line only."""
     lines = [line for line in markdown.splitlines() if line.startswith("| ")][1:]
-    return {cells[0]: cells[1:] for cells in ([c.strip() for c in line.strip("|").split("|")] for line in lines)}
+    rows, label = {}, None
+    for cells in ([c.strip() for c in line.strip("|").split("|")] for line in lines):
+        label = cells[0] or label
+        rows[(label, cells[4])] = cells[1:]
+    return rows
+
+
+def labels(markdown: str) -> list[str]:
+    return list(dict.fromkeys(label for label, _ in table_rows(markdown)))
 
 
 # ------------------------------------------------------------------------------------------ scores
@@ -124,9 +133,9 @@ def fake_record(name: str, group: str, ate: float | None, reason: str = "") -> d
     metrics = {m: 1.0 for m in methods.METRICS}
     metrics["ate_sim3_m"] = ate
     classical = {"metrics": metrics, "errors": {} if ate is not None else {"ate_sim3_m": reason}}
-    network = {"metrics": {m: 2.0 for m in methods.METRICS}, "errors": {}}
+    others = {m: {"metrics": {x: 2.0 for x in methods.METRICS}, "errors": {}} for m in methods.METHODS}
     return {"name": name, "group": group, "frames": 5, "gt": {"mean_translation_m": 0.5, "mean_rotation_deg": 1.0},
-            "methods": {"network": network, "classical": classical}}
+            "methods": {**others, "classical": classical}}
 
 
 def test_rows_average_over_computed_sequences_and_footnote_the_rest():
@@ -139,9 +148,12 @@ def test_rows_average_over_computed_sequences_and_footnote_the_rest():
     assert rows[2].left_out["classical"]["ate_sim3_m"] == ["b: static"]
     md = report.markdown(rows, records, "model dir m")
     cells = table_rows(md)
-    ate_cv = 4  # cells after the label: frames, GT m/frame, GT deg/frame, ATE Sim(3) net, ATE Sim(3) cv
-    assert cells["synthetic driving"][ate_cv] == "0.2 [1]" and cells["synthetic mean"][ate_cv] == "0.4 [1]"
-    assert cells["synthetic aerial"][ate_cv] == "0.6" and cells["synthetic driving"][0] == "2 × 5"
+    ate = 4  # cells after the label: frames, GT m/frame, GT deg/frame, method, ATE Sim(3)
+    cv = lambda label: cells[(label, "cv")]  # noqa: E731
+    assert cv("synthetic driving")[ate] == "0.2 [1]" and cv("synthetic mean")[ate] == "0.4 [1]"
+    assert cv("synthetic aerial")[ate] == "0.6" and cells[("synthetic driving", "net")][0] == "2 × 5"
+    assert cells[("synthetic driving", "net+BA")][ate] == "2" and cv("synthetic driving")[0] == ""
+    assert [method for label, method in cells if label == "synthetic mean"] == ["net", "net+BA", "cv", "cv+BA"]
     assert "- [1] b: static" in md
 
 
@@ -165,7 +177,7 @@ def test_synthetic_run_writes_every_field(model, tmp_path):
     assert record["model"]["input_size"] == list(spec.input_size)
     (seq,) = record["sequences"]
     assert seq["name"] == "synthetic_driving_9000" and seq["frames"] == SYN_FRAMES
-    for method in ("network", "classical"):
+    for method in methods.METHODS:
         result = seq["methods"][method]
         assert set(result["metrics"]) == set(methods.METRICS)
         assert all(math.isfinite(v) for v in result["metrics"].values()), (method, result["errors"])
@@ -174,8 +186,10 @@ def test_synthetic_run_writes_every_field(model, tmp_path):
     # A driving sequence has parallax in every pair: the baseline's unit steps all have length 1.
     assert seq["methods"]["classical"]["metrics"]["mean_translation"] == pytest.approx(1.0)
     rows = table_rows(record["markdown"])
-    assert list(rows) == ["synthetic driving", "synthetic mean"]
-    assert rows["synthetic driving"] == rows["synthetic mean"]  # the mean over one sequence is that sequence
+    assert labels(record["markdown"]) == ["synthetic driving", "synthetic mean"]
+    for method in ("net", "net+BA", "cv", "cv+BA"):  # the mean over one sequence is that sequence
+        assert rows[("synthetic driving", method)][4:] == rows[("synthetic mean", method)][4:]
+    assert "backend_stats" in seq["methods"]["network_ba"]["run"] and "backend_stats" not in seq["methods"]["network"]["run"]
     assert md.read_text().strip() == record["markdown"].strip() and record["markdown"] in output
     assert "n/a" not in record["markdown"]
 
@@ -187,8 +201,9 @@ def test_absent_clip_is_a_row_of_na_with_its_reason(model, tmp_path):
     record = json.loads(out.read_text())
     (seq,) = record["sequences"]
     assert seq["error"] and "missing" in seq["error"]
-    cells = table_rows(record["markdown"])["kitti_seq1"]
-    assert all(c.startswith("n/a [1]") for c in cells[3:]), cells
+    for method in ("net", "net+BA", "cv", "cv+BA"):
+        cells = table_rows(record["markdown"])[("kitti_seq1", method)]
+        assert all(c.startswith("n/a [1]") for c in cells[4:]), cells
     assert f"- [1] kitti_seq1: {seq['error']}" in record["markdown"]
 
 
@@ -216,7 +231,7 @@ def test_kitti_clip(model, shared_data, tmp_path):
     assert seq["name"] == "kitti_seq1" and seq["frames"] == 10 and seq["info"]["image_size"] == [370, 1226]
     # KITTI drives ~1.2 m per frame straight ahead at 10 Hz.
     assert 1.0 < seq["gt"]["mean_translation_m"] < 1.4
-    for method in ("network", "classical"):
+    for method in methods.METHODS:
         assert all(math.isfinite(v) for v in seq["methods"][method]["metrics"].values()), method
     assert seq["methods"]["classical"]["metrics"]["ate_gt_scale_m"] < 0.1  # the baseline follows the drive (0.012 m)
-    assert list(table_rows(record["markdown"])) == ["kitti_seq1"]
+    assert labels(record["markdown"]) == ["kitti_seq1"]

@@ -37,7 +37,8 @@ def smoke(tmp_path_factory):
     for stale in ("0.0.1-aaaa-bbbb-tiny-S-s0", "0.0.1-aaaa-bbbb-full-S-s0"):  # an earlier code's exports
         (tmp / "cache" / stale / "model").mkdir(parents=True)
     result = CliRunner().invoke(fps.app, ["--tiny", "--pairs", str(PAIRS), "--warmup", str(WARMUP), "--block", "1",
-                                          "--frames", "synthetic", "--json", str(out), "--cache-dir", str(tmp / "cache")])
+                                          "--frames", "synthetic", "--json", str(out), "--cache-dir", str(tmp / "cache"),
+                                          "--no-backend-cost"])
     assert result.exit_code == 0, result.output + repr(result.exception)
     return tmp, out, result.output
 
@@ -112,7 +113,8 @@ def test_a_model_dir_without_checkpoints_skips_torch_with_a_note(smoke, tmp_path
     model_dir = json.loads(out.read_text())["model"]["dir"]
     second = tmp_path / "ort_only.json"
     result = CliRunner().invoke(fps.app, ["--model", model_dir, "--pairs", "1", "--warmup", "0", "--frames",
-                                          "synthetic", "--no-probes", "--no-profile", "--json", str(second)])
+                                          "synthetic", "--no-probes", "--no-profile", "--no-backend-cost", "--json",
+                                          str(second)])
     assert result.exit_code == 0, result.output + repr(result.exception)
     record = json.loads(second.read_text())
     assert record["torch"] is None and record["comparison"] is None
@@ -152,3 +154,17 @@ def test_bad_options_fail_in_one_line(tmp_path):
     result = CliRunner().invoke(fps.app, ["--tiny", "--omp-wait-policy", "busy", "--json", str(tmp_path / "x.json")])
     assert result.exit_code == 2 and "--omp-wait-policy" in result.output
     assert fps_ort.peak_rss_mb() > 0
+
+
+@pytest.mark.slow
+def test_the_back_end_cost_is_measured_on_both_sides():
+    """Two ABBA rounds of the sample clip with and without the back end (the README's cost figures)."""
+    from benchmarks import _fps_backend
+
+    result = _fps_backend.measure(rounds=2, passes=1, threads=2)
+    assert result["order"] == ["none", "ba", "ba", "none"]
+    ba, none = result["median"]["ba"], result["median"]["none"]
+    assert 0 < none["backend_ms_per_frame"] < 0.5 < ba["backend_ms_per_frame"]  # pass-through costs nothing
+    assert result["runs"]["ba"][0]["stats"]["keyframes"] > 1 and not result["runs"]["none"][0]["stats"]
+    assert result["fps_with_backend"] == pytest.approx(1e3 / ba["ms_per_frame"])
+    assert "| back end stage, ms per frame (mean) |" in _fps_backend.markdown(result)

@@ -1,0 +1,123 @@
+"""What the geometric back end costs per frame: the bundled default model at 240x320, with and without it.
+
+The same decoded frames run through ``Odometry(backend="none")`` and ``Odometry(backend="ba")`` in
+alternating rounds (none, ba, ba, none, ...: ABBA, so load that comes and goes hits both); per round and
+side: the wall time of every ``track`` call and the back end's own stage time (``Odometry.times``). The
+back end works in bursts (a keyframe adjusts the window), so its cost is reported as the mean per frame of
+a whole stream, with the median over rounds; the p90 of single frames shows the bursts. That the cost does
+not grow with the stream is shown by the mean of the stream's first and last thirds. numpy, OpenCV,
+onnxruntime and GTSAM only.
+
+    python -m benchmarks._fps_backend          # the sample clip, forwards and backwards (240 frames), 4 rounds
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from mvoformer.runtime.odometry import Odometry
+
+ROOT = Path(__file__).resolve().parents[1]
+SAMPLE = ROOT / "benchmarks" / "sample"
+TARGET_MS = 25.0  # issue 10: the back end adds at most 25 ms per frame at 240x320
+TARGET_FPS = 20.0  # ... and the default model stays at 20 FPS or more end to end
+
+
+def sample_stream(passes: int = 3) -> tuple[list[np.ndarray], tuple[float, ...]]:
+    """The bundled sample clip forwards, backwards, forwards, ... (``passes`` x 80 frames) and its intrinsics."""
+    cap = cv2.VideoCapture(str(SAMPLE / "clip.mp4"))
+    frames = []
+    while True:
+        ok, frame = cap.read()
+        if not ok:
+            break
+        frames.append(frame)
+    stream = []
+    for i in range(passes):
+        stream += frames if i % 2 == 0 else frames[::-1]
+    intrinsics = tuple(float(v) for v in (SAMPLE / "intrinsics.txt").read_text().split())
+    return stream, intrinsics
+
+
+def one_round(frames: list[np.ndarray], intrinsics: tuple[float, ...], backend: str, threads: int) -> dict:
+    vo = Odometry(intrinsics=intrinsics, backend=backend, threads=threads)
+    per_frame = []
+    backend_before = 0.0
+    per_frame_backend = []
+    for i, frame in enumerate(frames):
+        t0 = time.perf_counter()
+        vo.track(frame, i / 10.0)
+        per_frame.append(time.perf_counter() - t0)
+        now = vo.times.seconds.get("backend", 0.0)
+        per_frame_backend.append(now - backend_before)
+        backend_before = now
+    t0 = time.perf_counter()
+    vo.finish()
+    flush = time.perf_counter() - t0
+    ms, ms_backend = 1e3 * np.asarray(per_frame), 1e3 * np.asarray(per_frame_backend)
+    third = len(frames) // 3
+    return {"ms_per_frame": float(ms.mean()), "backend_ms_per_frame": float(ms_backend.mean()),
+            "backend_p90_ms": float(np.percentile(ms_backend, 90)), "backend_max_ms": float(ms_backend.max()),
+            "backend_first_third_ms": float(ms_backend[:third].mean()),
+            "backend_last_third_ms": float(ms_backend[-third:].mean()), "flush_ms": 1e3 * flush,
+            "stages_ms_per_call": vo.times.ms_per_call(),
+            "stats": dict(getattr(vo.stage, "stats", {}) or {})}
+
+
+def measure(rounds: int = 4, passes: int = 3, threads: int = 2) -> dict:
+    """ABBA rounds of both back ends over one stream -> medians over rounds, per side."""
+    frames, intrinsics = sample_stream(passes)
+    sides: dict[str, list[dict]] = {"none": [], "ba": []}
+    order = []
+    for r in range(rounds):
+        for backend in (("none", "ba") if r % 2 == 0 else ("ba", "none")):
+            sides[backend].append(one_round(frames, intrinsics, backend, threads))
+            order.append(backend)
+    median = {b: {k: float(np.median([x[k] for x in runs])) for k in runs[0] if isinstance(runs[0][k], float)}
+              for b, runs in sides.items()}
+    ba, none = median["ba"], median["none"]
+    return {"stream": f"benchmarks/sample/clip.mp4 x {passes} (forwards and backwards), {len(frames)} frames, "
+                      "320x240 -> the default model's 240x320", "rounds": rounds, "order": order,
+            "threads": threads, "median": median, "runs": sides,
+            "added_ms_per_frame": ba["ms_per_frame"] - none["ms_per_frame"],
+            "fps_with_backend": 1e3 / ba["ms_per_frame"], "fps_without": 1e3 / none["ms_per_frame"],
+            "targets": {"backend_ms": TARGET_MS, "fps": TARGET_FPS}}
+
+
+def markdown(result: dict) -> str:
+    ba, none = result["median"]["ba"], result["median"]["none"]
+    rows = [
+        "| default model, 240x320 | --backend none | --backend ba |",
+        "|---|---:|---:|",
+        f"| end to end, ms per frame (mean of the stream) | {none['ms_per_frame']:.1f} | {ba['ms_per_frame']:.1f} |",
+        f"| frames/s | {result['fps_without']:.1f} | {result['fps_with_backend']:.1f} |",
+        f"| back end stage, ms per frame (mean) | {none['backend_ms_per_frame']:.2f} | {ba['backend_ms_per_frame']:.1f} |",
+        f"| back end stage, p90 / max of single frames, ms | | {ba['backend_p90_ms']:.1f} / {ba['backend_max_ms']:.0f} |",
+        f"| back end, first / last third of the stream, ms per frame | | {ba['backend_first_third_ms']:.1f} / "
+        f"{ba['backend_last_third_ms']:.1f} |",
+    ]
+    return "\n".join(rows) + (f"\n\nmedians over {result['rounds']} rounds (ABBA) of {result['stream']}; "
+                              f"the back end adds {result['added_ms_per_frame']:.1f} ms per frame end to end.")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rounds", type=int, default=4)
+    parser.add_argument("--passes", type=int, default=3)
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--json", type=Path)
+    args = parser.parse_args()
+    result = measure(args.rounds, args.passes, args.threads)
+    print(markdown(result))
+    if args.json:
+        args.json.write_text(json.dumps(result, indent=1))
+
+
+if __name__ == "__main__":
+    main()

@@ -94,7 +94,8 @@ class BundleAdjustment:
         self.network = np.eye(4)  # the network's motion since the last keyframe
         self.frames_since_keyframe = 0
         self.grey_prev: np.ndarray | None = None
-        self.stats = {"keyframes": 0, "adjustments": 0, "pnp": 0, "no_map": 0, "maps": 0, "forced": 0}
+        self.stats = {"keyframes": 0, "adjustments": 0, "pnp": 0, "no_map": 0, "maps": 0, "forced": 0,
+                      "latency_max": 0, "latency_sum": 0, "final": 0}
 
     # ------------------------------------------------------------------ the stage protocol
     def push(self, record: FrameRecord) -> Final:
@@ -124,7 +125,7 @@ class BundleAdjustment:
         return final
 
     def flush(self) -> Final:
-        final = [self._hand_out(p) for p in self.pending]
+        final = [self._hand_out(p) for p in self.pending]  # at the end: no latency to count
         self.pending.clear()
         return final
 
@@ -135,9 +136,11 @@ class BundleAdjustment:
 
     def summary(self) -> str | None:
         s = self.stats
+        latency = f", poses final {s['latency_sum'] / s['final']:.1f} frames later on average (at most " \
+                  f"{s['latency_max']})" if s["final"] else ""
         return (f"{s['keyframes']} keyframes, {s['adjustments']} adjustments, {s['maps']} map start"
                 f"{'s' if s['maps'] != 1 else ''}, {s['no_map']} frames without a map, {s['forced']} poses "
-                f"final by the latency limit")
+                f"final by the latency limit{latency}")
 
     # ------------------------------------------------------------------ tracking
     def _start(self, record: FrameRecord, grey: np.ndarray) -> None:
@@ -340,8 +343,13 @@ class BundleAdjustment:
             if not settled and newest - p.frame < self.config.max_latency:
                 break
             self.stats["forced"] += not settled
+            self._count_latency(newest - p.frame)
             final.append(self._hand_out(self.pending.popleft()))
         return final
+
+    def _count_latency(self, frames: int) -> None:
+        s = self.stats
+        s["latency_max"], s["latency_sum"], s["final"] = max(s["latency_max"], frames), s["latency_sum"] + frames, s["final"] + 1
 
     def _hand_out(self, p: Pending) -> tuple[FrameRecord, np.ndarray]:
         """The frame's final motion from the last handed-out pose: a keyframe's pose is the window's, any

@@ -148,3 +148,19 @@ def test_without_gtsam_the_run_says_so_and_chains_the_network(tmp_path):
     assert reference.returncode == 0, reference.stderr
     assert (tmp_path / "a.txt").read_text() == (tmp_path / "b.txt").read_text()
     assert "# backend: none:" in (tmp_path / "a.txt").read_text()
+
+
+def test_the_window_holds_poses_back_and_finish_hands_them_out():
+    """Mid-stream the back end holds the newest poses; `finish` (the end of a stream, a Ctrl-C) gives every
+    one of them, in order, so a stopped run's file has a pose for every frame tracked."""
+    cap = cv2.VideoCapture(str(SAMPLE / "clip.mp4"))
+    k = tuple(float(v) for v in (SAMPLE / "intrinsics.txt").read_text().split())
+    vo = Odometry(intrinsics=k)
+    out = []
+    for i in range(30):
+        ok, frame = cap.read()
+        out += vo.track(frame, i / 10.0)
+    held = vo.finish()
+    assert 0 < len(out) < 30 and len(held) == 30 - len(out)  # the window held the newest frames
+    assert [p.timestamp for p in out + held] == [i / 10.0 for i in range(30)]
+    assert vo.finish() == []

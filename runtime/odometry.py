@@ -36,6 +36,8 @@ class Pose:
     matrix: np.ndarray  # (4, 4) camera-to-world, camera convention (x right, y down, z forward)
     motion: np.ndarray | None  # (6,) the source's raw motion of this frame in the previous one (NED, after
     # pose_std); None for the first frame
+    record: FrameRecord | None = None  # what the pose was computed from: the preprocessed frame, its camera,
+    # the pair's flow (for viewers and overlays)
 
 
 class Odometry:
@@ -119,5 +121,5 @@ class Odometry:
 
     def _pose(self, record: FrameRecord, motion: np.ndarray | None) -> Pose:
         if motion is None:
-            return Pose(record.timestamp, self.chain.pose, None)
-        return Pose(record.timestamp, self.chain.step(motion, record.step_length), record.pair.motion)
+            return Pose(record.timestamp, self.chain.pose, None, record)
+        return Pose(record.timestamp, self.chain.step(motion, record.step_length), record.pair.motion, record)

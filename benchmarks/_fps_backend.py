@@ -18,9 +18,9 @@ import json
 import time
 from pathlib import Path
 
-import cv2
 import numpy as np
 
+from mvoformer.runtime.frames import FrameSource
 from mvoformer.runtime.odometry import Odometry
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -31,13 +31,7 @@ TARGET_FPS = 20.0  # ... and the default model stays at 20 FPS or more end to en
 
 def sample_stream(passes: int = 3) -> tuple[list[np.ndarray], tuple[float, ...]]:
     """The bundled sample clip forwards, backwards, forwards, ... (``passes`` x 80 frames) and its intrinsics."""
-    cap = cv2.VideoCapture(str(SAMPLE / "clip.mp4"))
-    frames = []
-    while True:
-        ok, frame = cap.read()
-        if not ok:
-            break
-        frames.append(frame)
+    frames = [f.image for f in FrameSource(str(SAMPLE / "clip.mp4"))]
     stream = []
     for i in range(passes):
         stream += frames if i % 2 == 0 else frames[::-1]

@@ -7,16 +7,17 @@ import numpy as np
 import pytest
 
 from mvoformer.runtime.errors import InputError
+from mvoformer.runtime.frames import FrameSource
 from mvoformer.runtime.live import LiveSource, is_live
 
-from tests.support.mjpeg import mjpeg_stream, sample_frames
+from tests.support.mjpeg import mjpeg_stream
 
 SAMPLE = Path(__file__).resolve().parents[2] / "benchmarks" / "sample" / "clip.mp4"
 
 
 @pytest.fixture(scope="module")
 def frames():
-    return sample_frames(SAMPLE)
+    return [f.image for f in FrameSource(str(SAMPLE))]
 
 
 def test_what_counts_as_live():

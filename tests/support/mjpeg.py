@@ -47,12 +47,3 @@ def mjpeg_stream(frames: Sequence[np.ndarray], fps: float = 20.0, count: int | N
         server.shutdown()
         server.server_close()
 
-
-def sample_frames(path) -> list[np.ndarray]:
-    cap = cv2.VideoCapture(str(path))
-    frames = []
-    while True:
-        ok, frame = cap.read()
-        if not ok:
-            return frames
-        frames.append(frame)

@@ -19,6 +19,7 @@ from mvoformer.models.synthetic.render import render
 from mvoformer.models.synthetic.sequence import SequenceSpec, plan_sequence
 from mvoformer.runtime import geometry as G
 from mvoformer.runtime.backend.stage import BackendConfig, BundleAdjustment
+from mvoformer.runtime.frames import FrameSource
 from mvoformer.runtime.odometry import Odometry
 from mvoformer.runtime.pose_chain import PoseChain
 
@@ -107,13 +108,7 @@ def test_pure_rotation_keeps_the_scale_and_follows_the_rotation(road):
 def test_memory_stays_flat_over_a_stream_longer_than_the_window():
     """The sample clip forwards, backwards and forwards (240 frames): what the stage holds is bounded, and
     the memory traced from frame 60 on does not grow from frame 100 to the end."""
-    cap = cv2.VideoCapture(str(SAMPLE / "clip.mp4"))
-    frames = []
-    while True:
-        ok, frame = cap.read()
-        if not ok:
-            break
-        frames.append(frame)
+    frames = [f.image for f in FrameSource(str(SAMPLE / "clip.mp4"))]
     stream = frames + frames[::-1] + frames  # (240 frames)
     k = tuple(float(v) for v in (SAMPLE / "intrinsics.txt").read_text().split())
     stage = BundleAdjustment()

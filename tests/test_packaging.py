@@ -29,23 +29,23 @@ def test_base_dependencies_exclude_torch():
 
 
 def test_runtime_imports_without_torch():
-    """Import every runtime module (each of the run use case and the motion sources named) and the mvo-run /
-    mvo-eval CLIs with torch made unimportable."""
+    """Import every runtime module (each of the run and batch use cases and the motion sources named) and the
+    mvo-run / mvo-eval / mvo-batch CLIs with torch (and Ray, the batch extra) made unimportable."""
     code = """
 import importlib, pkgutil, sys
 class Block:
     def find_spec(self, name, path=None, target=None):
-        if name.split('.')[0] in ('torch', 'onnx', 'onnxscript', 'scipy'):
+        if name.split('.')[0] in ('torch', 'onnx', 'onnxscript', 'scipy', 'ray'):
             raise ImportError('blocked: ' + name)
 sys.meta_path.insert(0, Block())
 import mvoformer.runtime as rt
 mods = [m.name for m in pkgutil.walk_packages(rt.__path__, 'mvoformer.runtime.')]
-for name in mods + ['mvoformer.cli.run', 'mvoformer.cli.eval']:
+for name in mods + ['mvoformer.cli.run', 'mvoformer.cli.eval', 'mvoformer.cli.batch']:
     importlib.import_module(name)
 assert len(mods) > 20, mods
 new = {'camera', 'errors', 'version', 'graph_chain', 'stage', 'odometry', 'motion', 'motion.network',
        'motion.classical', 'motion.two_view', 'run', 'run.options', 'run.plan', 'run.inputs', 'run.outputs',
-       'run.loop', 'run.report', 'run.evaluate'}
+       'run.loop', 'run.report', 'run.evaluate', 'batch', 'batch.driver', 'batch.task', 'batch.ray_engine'}
 assert {'mvoformer.runtime.' + m for m in new} <= set(mods), sorted(mods)
 print(len(mods))
 """

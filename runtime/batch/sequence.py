@@ -37,12 +37,16 @@ def name_sequences(sequences: list[Sequence]) -> list[Sequence]:
             raise InputError(f"{s.input} is listed twice (entries {seen[s.input] + 1} and {i + 1})")
         seen[s.input] = i
     bases = [_base_name(s.input) for s in sequences]
-    parents = [list(reversed(Path(_fixed_part(s.input)).parent.parts[1:])) for s in sequences]
+    parents = [tuple(reversed(Path(_fixed_part(s.input)).parent.parts[1:])) for s in sequences]
     depth = [0] * len(sequences)
     while True:
         names = [_join(parents[i][:depth[i]], bases[i]) for i in range(len(sequences))]
-        clashes = {n for n in names if names.count(n) > 1}
-        grow = [i for i, n in enumerate(names) if n in clashes and depth[i] < len(parents[i])]
+        groups: dict[str, list[int]] = {}
+        for i, n in enumerate(names):
+            groups.setdefault(n, []).append(i)
+        # One more parent helps a group only where the members live in different folders.
+        grow = [i for group in groups.values() if len({parents[i] for i in group}) > 1
+                for i in group if depth[i] < len(parents[i])]
         if not grow:
             break
         for i in grow:
@@ -62,7 +66,7 @@ def _fixed_part(source: str) -> str:
     return str(Path(*parts[:fixed])) if globlib.has_magic(source) else source
 
 
-def _join(parents: list[str], base: str) -> str:
+def _join(parents: tuple[str, ...], base: str) -> str:
     return _UNSAFE.sub("_", "_".join([*reversed(parents), base])) or "sequence"
 
 

@@ -62,38 +62,44 @@ def run_batch(options: BatchOptions) -> BatchResult:
         else:
             out.discard_partial(job.name)
     todo = [j for j in jobs if j.name not in records]
-    engine, interrupted = None, False
-    progress = BatchProgress(len(jobs), len(records))
-    try:
-        if todo:
-            engine = start_engine(options)
-            progress.start = time.perf_counter()  # the rate counts tracking, not the engine's start-up
-            progress.draw()
-            for outcome in engine.run([replace(j, options=replace(j.options, threads=engine.threads)) for j in todo]):
-                if outcome.status is Status.INTERRUPTED:  # the local engine: Ctrl-C inside the tracking loop
-                    interrupted = True
-                    break
-                if outcome.status is Status.DONE:
-                    out.commit(outcome.name, outcome.record, outcome.files)
-                records[outcome.name] = outcome.record
-                progress.finished(outcome.name, outcome.record.get("frames", 0), outcome.record.get("error"))
-    except KeyboardInterrupt:
-        interrupted = True
-    finally:
-        run_seconds = time.perf_counter() - progress.start if engine is not None else 0.0
-        progress.clear()
-        if engine is not None:
-            engine.close()
+    engine, run_seconds, interrupted = _run(options, todo, out, records) if todo else (None, 0.0, False)
     ordered = [records.get(j.name) or {"name": j.name, "input": j.options.input, "status": Status.INTERRUPTED.value}
                for j in jobs]
     frames = sum(r.get("frames", 0) for r in ordered if r["status"] == Status.DONE.value)
     report = batch_report(ordered, command="mvo-batch", mvoformer=package_version(), out=str(options.out),
                           started=started.isoformat(timespec="seconds"), wall_seconds=time.perf_counter() - t0,
-                          run_seconds=run_seconds, engine=engine.describe() if engine is not None else None,
-                          model=str(spec.path), frames_run=frames,
+                          run_seconds=run_seconds, engine=engine, model=str(spec.path), frames_run=frames,
                           frames_per_second=frames / run_seconds if run_seconds > 0 else 0.0, interrupted=interrupted)
     path = out.write_report(report)
     return BatchResult(report, path, format_table(report) + "\n" + _total_line(report, path))
+
+
+def _run(options: BatchOptions, todo: list[SequenceJob], out: OutputFolder, records: dict[str, dict]
+         ) -> tuple[dict | None, float, bool]:
+    """Start the engine, run ``todo``, write each finished sequence, fill ``records``; -> (the engine as
+    the report describes it, seconds after its start-up, whether Ctrl-C stopped it)."""
+    progress = BatchProgress(len(records) + len(todo), len(records))
+    engine, interrupted = None, False
+    try:
+        engine = start_engine(options)
+        progress.start = time.perf_counter()  # the rate counts tracking, not the engine's start-up
+        progress.draw()
+        for outcome in engine.run([replace(j, options=replace(j.options, threads=engine.threads)) for j in todo]):
+            if outcome.status is Status.INTERRUPTED:  # the local engine: Ctrl-C inside the tracking loop
+                interrupted = True
+                break
+            if outcome.status is Status.DONE:
+                out.commit(outcome.name, outcome.record, outcome.files)
+            records[outcome.name] = outcome.record
+            progress.finished(outcome.name, outcome.record.get("frames", 0), outcome.record.get("error"))
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        stopped = time.perf_counter()  # before Ray's shutdown, which is start-up's counterpart
+        progress.clear()
+        if engine is not None:
+            engine.close()
+    return (engine.describe() if engine is not None else None), stopped - progress.start, interrupted
 
 
 def _job(sequence: Sequence, run: RunOptions, model_sha: str) -> SequenceJob:

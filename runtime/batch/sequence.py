@@ -1,18 +1,19 @@
 """One sequence of a batch, and the rule that names its output folder.
 
-Names come from mvo-run's default output name (a video's stem, a folder's name, a glob's folder) and are
-unique within a batch; the same inputs give the same names, so a rerun finds its earlier outputs.
+Names come from the input's own name, as mvo-run's default output does (a video's stem, a folder's name, a
+glob's folder), but of the path as given: a symlinked copy is named by its link. They are unique within a
+batch, and the same inputs give the same names, so a rerun finds its earlier outputs.
 """
 
 from __future__ import annotations
 
 import glob as globlib
+import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
 
 from mvoformer.runtime.errors import InputError
-from mvoformer.runtime.run.outputs import TRAJECTORY_SUFFIX, default_output
 
 _UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
 
@@ -28,9 +29,8 @@ class Sequence:
 
 
 def name_sequences(sequences: list[Sequence]) -> list[Sequence]:
-    """Give every sequence a unique folder name: mvo-run's default output name, prefixed by as many parent
-    folders as it takes to tell apart sequences that share it (``a/clip.mp4``, ``b/clip.mp4`` -> ``a_clip``,
-    ``b_clip``)."""
+    """Give every sequence a unique folder name: the input's name, prefixed by as many parent folders as it
+    takes to tell apart sequences that share it (``a/clip.mp4``, ``b/clip.mp4`` -> ``a_clip``, ``b_clip``)."""
     seen: dict[str, int] = {}
     for i, s in enumerate(sequences):
         if s.input in seen:
@@ -56,7 +56,8 @@ def name_sequences(sequences: list[Sequence]) -> list[Sequence]:
 
 
 def _base_name(source: str) -> str:
-    return default_output(source).name[:-len(TRAJECTORY_SUFFIX)]
+    path = Path(_fixed_part(source))
+    return path.name if globlib.has_magic(source) or os.path.isdir(source) else path.stem  # a missing entry too
 
 
 def _fixed_part(source: str) -> str:

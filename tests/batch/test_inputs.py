@@ -101,3 +101,12 @@ def test_kitti_official_layout_takes_poses_from_beside_sequences(tmp_path):
     assert list_sequences([str(root)], DatasetKind.KITTI) == [
         Sequence("00", str(root / "sequences" / "00"), gt=str(root / "poses" / "00.txt")),
         Sequence("11", str(root / "sequences" / "11"))]
+
+
+def test_a_symlinked_folder_is_named_by_its_link(tmp_path):
+    (tmp_path / "frames").mkdir()
+    touch(tmp_path / "frames" / "0.png")
+    for i in range(2):
+        (tmp_path / f"copy_{i}").symlink_to(tmp_path / "frames", target_is_directory=True)
+    assert [s.name for s in list_sequences([str(tmp_path / "copy_0"), str(tmp_path / "copy_1")])] == \
+        ["copy_0", "copy_1"]

@@ -7,6 +7,9 @@ t-1 (NED frame, already times pose_std) and, in the full configuration, its unce
 
 from __future__ import annotations
 
+import functools
+import os
+
 import numpy as np
 
 from mvoformer.runtime.camera import Intrinsics
@@ -31,13 +34,22 @@ def open_sessions(spec: ModelSpec, device: Device | str, threads: int | None) ->
     failures become a one-line `ModelError`."""
     providers = resolve_providers(device)  # resolved once: one fallback warning per pipeline
     try:
-        sessions = {g: create_session(p, providers, threads) for g, p in spec.graphs.items()}
+        sessions = {g: _session(str(p), os.stat(p).st_mtime_ns, tuple(providers), threads)
+                    for g, p in spec.graphs.items()}
     except _ort_load_failures() as error:
         first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
         raise ModelError(f"{spec.path}: onnxruntime cannot load the model: {first}") from None
     for graph, session in sessions.items():
         _check_session(spec, graph, session)
     return sessions
+
+
+@functools.lru_cache(maxsize=8)
+def _session(path: str, mtime_ns: int, providers: tuple[str, ...], threads: int | None):
+    """One session per graph file (as it is now), providers and thread count in a process: a process that
+    runs many sequences (mvo-batch's workers) opens each graph once, which takes about a second. Sessions
+    hold no state between runs, so pipelines may share them."""
+    return create_session(path, list(providers), threads)
 
 
 def _check_session(spec: ModelSpec, graph: Graph, session) -> None:

@@ -3,11 +3,12 @@
 Ray is imported here only (the ``batch`` extra). Without an address a local Ray is started on this
 process's cores and shut down at the end; with ``--address`` (``auto``, ``ray://host:port``) the batch
 joins that cluster and leaves it running; a Ray already initialised by the caller (a test, a notebook) is
-used as it is. Ray's worker processes live for the whole batch, so each imports the runtime once and the
-tasks after the first start warm; the CPU reservation makes Ray place at most ``cores // threads`` tasks on
-a machine. Tasks get the model directory as a path: every task on a machine reads the same files (one
-copy in the page cache), nothing is shipped per task; a cluster needs that path on every node. Ctrl-C in
-the driver cancels the running tasks (a KeyboardInterrupt in each, which stops its tracking loop).
+used as it is. Ray's worker processes live for the whole batch, so each imports the runtime and opens the
+model's sessions once (`motion.network` keeps them per process); the CPU reservation makes Ray place at
+most ``cores // threads`` tasks on a machine. Tasks get the model directory as a path: every task on a
+machine reads the same files (one copy in the page cache), nothing is shipped per task; a cluster needs
+that path on every node. Ctrl-C in the driver cancels the running tasks (a KeyboardInterrupt in each,
+which stops its tracking loop).
 """
 
 from __future__ import annotations

@@ -14,6 +14,7 @@ which stops its tracking loop).
 from __future__ import annotations
 
 import logging
+import socket
 import time
 from collections.abc import Iterable, Iterator
 
@@ -25,6 +26,7 @@ from mvoformer.runtime.errors import InputError
 RAY_MISSING = ("mvo-batch runs on Ray, which is not installed here: pip install 'mvoformer[batch]' "
                "(or --engine local: the same loop in one process)")
 RETRIES = 1  # a task whose worker or node died is tried once more; a deterministic crash costs one retry
+CONNECT_TIMEOUT_S = 10.0
 
 
 def import_ray():
@@ -34,6 +36,18 @@ def import_ray():
     except ImportError:
         raise InputError(RAY_MISSING) from None
     return ray
+
+
+def _answers(address: str) -> None:
+    """Ray retries a head that does not answer for ever, so its port is tried first: a wrong --address is one
+    line, not a hang. ``auto`` is Ray's to resolve (it says when no cluster runs here)."""
+    host, _, port = address.split("://", 1)[-1].rpartition(":")
+    if not host or not port.isdigit():
+        return  # not host:port: Ray's own parsing says what is wrong
+    try:
+        socket.create_connection((host, int(port)), timeout=CONNECT_TIMEOUT_S).close()
+    except OSError as error:
+        raise InputError(f"--address {address}: nothing answers at {host}:{port} ({error.strerror or error})") from None
 
 
 class RayEngine:
@@ -50,6 +64,7 @@ class RayEngine:
                 if address is None:
                     ray.init(num_cpus=available_cores(), include_dashboard=False, **quiet)
                 else:
+                    _answers(address)
                     ray.init(address=address, **quiet)
             except ConnectionError as error:
                 raise InputError(f"--address {address}: cannot connect to Ray ({error})") from None

@@ -51,3 +51,14 @@ def test_ctrl_c_keeps_every_finished_sequence(clips, tmp_path):
     assert statuses(out) == {"short": "done", "a": "interrupted"}
     assert sorted(p.name for p in out.iterdir()) == ["report.json", "short"]
     assert "a         interrupted: stopped by Ctrl-C, a rerun does it" in stdout
+
+
+def test_an_address_where_nothing_answers_is_one_line(mvo_batch, tmp_path, monkeypatch):
+    """Ray itself would retry for ever."""
+    pytest.importorskip("ray")
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "clip.mp4").write_bytes(b"")
+    for address in ("127.0.0.1:1", "ray://127.0.0.1:1"):
+        result = mvo_batch("clip.mp4", "--out", "out", "--address", address)
+        assert result.exit_code == 2
+        assert result.stderr == f"error: --address {address}: nothing answers at 127.0.0.1:1 (Connection refused)\n"

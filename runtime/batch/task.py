@@ -27,6 +27,8 @@ from mvoformer.runtime.batch.layout import MOTIONS, PLOT, TRAJECTORY
 from mvoformer.runtime.batch.record import run_record
 from mvoformer.runtime.errors import describe
 from mvoformer.runtime.run.options import RunOptions
+from mvoformer.runtime.run.plan import plan
+from mvoformer.runtime.run.report import warnings_to_stderr
 
 MESSAGE_PREFIXES = ("warning: ", "note: ")  # what WarningHandler writes, as opposed to progress lines
 
@@ -62,9 +64,6 @@ class SequenceOutcome:
 def run_sequence(job: SequenceJob) -> SequenceOutcome:
     """Run ``job`` and return its outcome; errors are outcomes (FAILED), never exceptions, except Ctrl-C
     outside the tracking loop (KeyboardInterrupt), which stops the batch."""
-    from mvoformer.runtime.run.plan import plan
-    from mvoformer.runtime.run.report import warnings_to_stderr
-
     started = time.perf_counter()
     base = dict(_identity(job), host=socket.gethostname())
     log = io.StringIO()

@@ -34,8 +34,7 @@ def open_sessions(spec: ModelSpec, device: Device | str, threads: int | None) ->
     failures become a one-line `ModelError`."""
     providers = resolve_providers(device)  # resolved once: one fallback warning per pipeline
     try:
-        sessions = {g: _session(str(p), os.stat(p).st_mtime_ns, tuple(providers), threads)
-                    for g, p in spec.graphs.items()}
+        sessions = {g: _session(str(p), _version(p), tuple(providers), threads) for g, p in spec.graphs.items()}
     except _ort_load_failures() as error:
         first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
         raise ModelError(f"{spec.path}: onnxruntime cannot load the model: {first}") from None
@@ -44,8 +43,14 @@ def open_sessions(spec: ModelSpec, device: Device | str, threads: int | None) ->
     return sessions
 
 
+def _version(path) -> tuple[int, int, int]:
+    """What tells a rewritten or replaced graph file from the one a session was opened on."""
+    stat = os.stat(path)
+    return stat.st_ino, stat.st_size, stat.st_mtime_ns
+
+
 @functools.lru_cache(maxsize=8)
-def _session(path: str, mtime_ns: int, providers: tuple[str, ...], threads: int | None):
+def _session(path: str, version: tuple[int, int, int], providers: tuple[str, ...], threads: int | None):
     """One session per graph file (as it is now), providers and thread count in a process: a process that
     runs many sequences (mvo-batch's workers) opens each graph once, which takes about a second. Sessions
     hold no state between runs, so pipelines may share them."""

@@ -22,7 +22,8 @@ def _ort_load_failures() -> tuple[type[BaseException], ...]:
     """onnxruntime's own errors for a graph file it cannot load (truncated, foreign, unsupported)."""
     from onnxruntime.capi import onnxruntime_pybind11_state as ort_errors
 
-    names = ("Fail", "InvalidProtobuf", "InvalidGraph", "NoSuchFile", "NotImplemented", "RuntimeException")
+    names = ("Fail", "InvalidArgument", "InvalidProtobuf", "InvalidGraph", "NoSuchFile", "NotImplemented",
+             "RuntimeException")
     return tuple(getattr(ort_errors, name) for name in names if hasattr(ort_errors, name))
 
 

@@ -244,14 +244,15 @@ def test_model_directory_errors(frames, model, tmp_path, monkeypatch, mvo_run):
     manifest = json.loads((shapes / "manifest.json").read_text())
     manifest["graphs"]["decoder"]["inputs"]["flow"] = [1, 2, 64, 80]
     (shapes / "manifest.json").write_text(json.dumps(manifest))
-    assert_error(mvo_run(*base, "--model", shapes), "graph inputs", "do not match the manifest's")
+    assert_error(mvo_run(*base, "--model", shapes), "graph 'decoder' input 'flow' [1, 2, 64, 80] does not match "
+                 "the manifest's input size 128x160")
 
     broken = shutil.copytree(model, tmp_path / "broken")
     (broken / "decoder.onnx").write_bytes(b"not a protobuf" * 10)
     manifest = json.loads((broken / "manifest.json").read_text())
     manifest["graphs"]["decoder"]["sha256"] = hashlib.sha256((broken / "decoder.onnx").read_bytes()).hexdigest()
     (broken / "manifest.json").write_text(json.dumps(manifest))
-    assert_error(mvo_run(*base, "--model", broken), "onnxruntime cannot load the model")
+    assert_error(mvo_run(*base, "--model", broken), "decoder.onnx: not an ONNX file")
     assert not (tmp_path / "t.txt").exists()
 
 

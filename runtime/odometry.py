@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from mvoformer.runtime.camera import Intrinsics
+from mvoformer.runtime.limits import check_threads
 from mvoformer.runtime.model_dir import ModelSpec, load_model_dir
 from mvoformer.runtime.motion import MotionSource, StageTimes
 from mvoformer.runtime.motion.network import NetworkMotion
@@ -60,6 +61,7 @@ class Odometry:
                  motion: MotionSource | None = None, backend: Backend | str | TrajectoryStage = Backend.BA):
         if motion is not None and model_dir is not None:
             raise ValueError("Odometry: give a model directory or a motion source, not both")
+        check_threads(threads, "threads")
         if motion is None:
             spec = model_dir if isinstance(model_dir, ModelSpec) else load_model_dir(model_dir)
             motion = NetworkMotion(spec, device, threads)

@@ -21,7 +21,7 @@ from enum import Enum
 import cv2
 import numpy as np
 
-from mvoformer.runtime.camera import Intrinsics, check_intrinsics
+from mvoformer.runtime.camera import Intrinsics, check_distortion, check_intrinsics
 from mvoformer.runtime.errors import InputError
 
 
@@ -74,12 +74,11 @@ def intrinsics_layer(height: int, width: int, k: Intrinsics) -> np.ndarray:
 
 
 class Undistorter:
-    """Lens undistortion with OpenCV (radial-tangential k1, k2, p1, p2[, k3]), keeping the camera matrix,
-    so the intrinsics given for the distorted camera hold for the undistorted image."""
+    """Lens undistortion with OpenCV (radial-tangential k1, k2, p1, p2[, k3], or the rational model's 8),
+    keeping the camera matrix, so the intrinsics given for the distorted camera hold for the undistorted image."""
 
     def __init__(self, k: Intrinsics, distortion: tuple[float, ...], size: tuple[int, int]):
-        if len(distortion) not in (4, 5):
-            raise InputError(f"distortion needs 4 or 5 coefficients (k1,k2,p1,p2[,k3]), got {len(distortion)}")
+        check_distortion(tuple(distortion), "distortion")
         h, w = size
         self.maps = cv2.initUndistortRectifyMap(
             k.matrix(), np.asarray(distortion, dtype=np.float64), None, k.matrix(), (w, h), cv2.CV_32FC1)

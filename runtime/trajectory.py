@@ -59,6 +59,9 @@ _MIN_QUAT_NORM = 1e-6
 # KITTI rotation blocks are written with 6-9 digits; anything further from orthonormal is not a pose
 # (a transposed or scaled matrix, columns in the wrong order).
 _MAX_ORTHO_ERROR = 1e-2
+# Beyond this no camera's position lies (7 astronomical units; ECEF and UTM coordinates stay below 1e8 m), and
+# squared distances of larger values overflow the alignment and the metrics into inf and NaN (and hangs).
+MAX_POSITION_M = 1e12
 _CONVENTION_LINE = re.compile(r"^#\s*convention\s*:\s*(\w+)", re.IGNORECASE)
 
 
@@ -80,6 +83,10 @@ class Trajectory:
             raise TrajectoryFormatError(f"trajectory poses must have shape (N>=1, 4, 4), got {poses.shape}")
         if not np.all(np.isfinite(poses)):
             raise TrajectoryFormatError("trajectory poses contain non-finite values")
+        reach = float(np.abs(poses[:, :3, 3]).max())
+        if reach > MAX_POSITION_M:
+            raise TrajectoryFormatError(f"trajectory positions reach {reach:.3g} m; no camera's do (at most "
+                                        f"{MAX_POSITION_M:g} m)")
         poses.setflags(write=False)
         object.__setattr__(self, "poses", poses)
         if self.timestamps is not None:
@@ -190,6 +197,13 @@ def _numbers(path: Path, numbers: list[int], rows: list[list[str]], fmt: str, co
     return values
 
 
+def _check_positions(path: Path, numbers: list[int], positions: np.ndarray) -> None:
+    bad = np.nonzero(np.abs(positions).max(axis=1) > MAX_POSITION_M)[0]
+    if bad.size:
+        raise TrajectoryFormatError(f"{path}:{numbers[bad[0]]}: a position of {np.abs(positions[bad[0]]).max():.3g} m "
+                                    f"is beyond any camera's (at most {MAX_POSITION_M:g} m)")
+
+
 def _check_quaternions(path: Path, numbers: list[int], quat: np.ndarray) -> None:
     bad = np.nonzero(np.linalg.norm(quat, axis=1) < _MIN_QUAT_NORM)[0]
     if bad.size:
@@ -213,6 +227,7 @@ def read_tum(path: str | Path, convention: str | None = None) -> Trajectory:
     path = Path(path)
     numbers, rows, found = _rows(path, _open_text(path), None)
     values = _numbers(path, numbers, rows, "TUM", 8)
+    _check_positions(path, numbers, values[:, 1:4])
     _check_quaternions(path, numbers, values[:, 4:])
     return Trajectory(G.tum_to_poses(values[:, 1:]), values[:, 0],
                       _convention(path, found, convention, Convention.UNKNOWN))
@@ -224,6 +239,7 @@ def read_kitti(path: str | Path, convention: str | None = None,
     path = Path(path)
     numbers, rows, found = _rows(path, _open_text(path), None)
     values = _numbers(path, numbers, rows, "KITTI", 12)
+    _check_positions(path, numbers, values[:, [3, 7, 11]])
     poses = np.tile(np.eye(4), (values.shape[0], 1, 1))
     poses[:, :3, :] = values.reshape(-1, 3, 4)
     rot = poses[:, :3, :3]
@@ -242,6 +258,7 @@ def read_tartanair(path: str | Path, convention: str | None = None) -> Trajector
     path = Path(path)
     numbers, rows, found = _rows(path, _open_text(path), None)
     values = _numbers(path, numbers, rows, "TartanAir", 7)
+    _check_positions(path, numbers, values[:, :3])
     _check_quaternions(path, numbers, values[:, 3:])
     return Trajectory(G.tum_to_poses(values), None, _convention(path, found, convention, Convention.NED))
 
@@ -251,6 +268,7 @@ def read_euroc(path: str | Path, convention: str | None = None) -> Trajectory:
     path = Path(path)
     numbers, rows, found = _rows(path, _open_text(path), ",")
     values = _numbers(path, numbers, rows, "EuRoC csv", 8, at_least=True)
+    _check_positions(path, numbers, values[:, 1:4])
     quat_xyzw = np.roll(values[:, 4:8], -1, axis=1)  # w x y z -> x y z w
     _check_quaternions(path, numbers, quat_xyzw)
     poses = G.se3(G.quat_to_matrix(quat_xyzw), values[:, 1:4])

@@ -36,6 +36,7 @@ from mvoformer.models.mvoformer.config import MVOFormerConfig
 from mvoformer.runtime.contract import FlowSource
 from mvoformer.runtime.dis_flow import PRESETS as DIS_PRESETS
 from mvoformer.runtime.dis_flow import DISParams
+from mvoformer.runtime.limits import check_threads
 
 
 class TrainConfigError(ValueError):
@@ -123,6 +124,7 @@ class DataConfig:
     def __post_init__(self) -> None:
         if self.workers < 0:
             raise ValueError(f"workers must be >= 0, got {self.workers}")
+        check_threads(self.workers, "data.workers", zero_means_default=True)  # processes, bounded as threads are
         if self.dis.preset not in DIS_PRESETS:
             raise ValueError(f"dis.preset must be one of {', '.join(sorted(DIS_PRESETS))}, got '{self.dis.preset}'")
 
@@ -194,6 +196,7 @@ class RunConfig:
     def __post_init__(self) -> None:
         if self.threads < 0 or self.save_every < 1 or self.log_every < 1 or self.max_minutes < 0:
             raise ValueError("threads and max_minutes must be >= 0, save_every and log_every >= 1")
+        check_threads(self.threads, "run.threads", zero_means_default=True)
 
 
 @dataclass(frozen=True)
@@ -216,6 +219,8 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.epochs < 1 or self.batch_size < 1:
             raise ValueError(f"epochs and batch_size must be >= 1, got {self.epochs} and {self.batch_size}")
+        if not 0 <= self.seed < 2 ** 63:  # torch and numpy take 64-bit seeds
+            raise ValueError(f"seed must be from 0 to 2**63 - 1, got {self.seed}")
         if min(self.input_size) < 32:
             raise ValueError(f"input_size must be at least 32 x 32, got {list(self.input_size)}")
         if self.schedule.warmup_epochs > self.epochs:
@@ -402,7 +407,10 @@ def read_config_file(path: str | Path) -> dict[str, Any]:
         path = BUNDLED_RECIPES / f"{path}.toml"
     if not path.is_file():
         raise TrainConfigError(f"{path}: no such config file (bundled recipes: {', '.join(bundled_recipes())})")
-    text = path.read_text()
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise TrainConfigError(f"{path}: not a text file (a recipe is TOML or JSON)") from None
     if path.suffix.lower() == ".json":
         try:
             data = json.loads(text)

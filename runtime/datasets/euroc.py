@@ -102,4 +102,5 @@ def read_euroc_sequence(root: Path, gt: Path | None = None) -> DatasetSequence:
             ground_truth = Trajectory(body.poses @ calib["T_BS"][None], body.timestamps, Convention.CAMERA.value)
     return DatasetSequence(name=seq_root.name, kind=DatasetKind.EUROC, root=root, frames=tuple(frames),
                            timestamps=np.array(stamps), intrinsics=calib["intrinsics"], image_size=size,
-                           distortion=calib["distortion"], ground_truth=ground_truth)
+                           distortion=calib["distortion"], ground_truth=ground_truth,
+                           sources=(listing, cam / "sensor.yaml") + ((gt_path,) if gt_path else ()))

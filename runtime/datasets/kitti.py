@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mvoformer.runtime.calibration import pinhole_of_projection, projection_rows
 from mvoformer.runtime.datasets.sequence import (DatasetError, DatasetKind, DatasetSequence, image_size,
                                                 list_images, read_lines, require, stamp_by_index)
 from mvoformer.runtime.trajectory import Convention, read_kitti
@@ -21,30 +22,10 @@ KITTI_RATE_HZ = 10.0  # used only where times.txt is absent
 
 
 def read_calib(path: Path, camera: int) -> tuple[float, float, float, float]:
-    """(fx, fy, cx, cy) of camera ``camera`` (0..3) from a KITTI ``calib.txt``."""
-    rows: dict[str, list[str]] = {}
-    unlabelled: list[list[str]] = []
-    for number, tokens in read_lines(require(path, "KITTI calibration")):
-        if tokens[0].endswith(":"):
-            rows[tokens[0][:-1]] = tokens[1:]
-        else:
-            unlabelled.append(tokens)
-    key = f"P{camera}"
-    if key in rows:
-        values = rows[key]
-    elif unlabelled:
-        values = unlabelled[camera] if camera < len(unlabelled) else unlabelled[0]
-    elif "P0" in rows:
-        values = rows["P0"]
-    else:
-        raise DatasetError(f"{path}: no projection rows (P0: ... with 12 numbers)")
-    if len(values) != 12:
-        raise DatasetError(f"{path}: a projection row needs 12 numbers, got {len(values)}")
-    try:
-        p = [float(v) for v in values]
-    except ValueError:
-        raise DatasetError(f"{path}: projection row is not numeric") from None
-    return p[0], p[5], p[2], p[6]
+    """(fx, fy, cx, cy) of camera ``camera`` (0..3) from a KITTI ``calib.txt`` (its first row where it has
+    fewer rows)."""
+    rows = projection_rows(require(path, "KITTI calibration"))
+    return pinhole_of_projection(rows.get(camera, rows[min(rows)]))
 
 
 def read_times(path: Path, count: int) -> np.ndarray:
@@ -76,4 +57,5 @@ def read_kitti_sequence(root: Path, gt: Path | None = None) -> DatasetSequence:
         ground_truth = stamp_by_index(poses, stamps, gt_path)
     return DatasetSequence(name=root.name, kind=DatasetKind.KITTI, root=root, frames=tuple(frames),
                            timestamps=stamps, intrinsics=intrinsics, image_size=image_size(frames[0]),
-                           distortion=None, ground_truth=ground_truth)
+                           distortion=None, ground_truth=ground_truth,
+                           sources=(root / "calib.txt", root / "times.txt") + ((Path(gt_path),) if gt_path else ()))

@@ -32,7 +32,8 @@ class DatasetSequence:
     dataset has none: TartanAir); intrinsics: (fx, fy, cx, cy) in pixels of the stored images;
     distortion: OpenCV (k1, k2, p1, p2[, k3]) or None for undistorted images; image_size: (height, width);
     ground_truth: camera-to-world poses on the frames' clock, or None; its ``convention`` names the axes
-    (``camera`` for KITTI, TUM and EuRoC with T_BS applied, ``ned`` for TartanAir).
+    (``camera`` for KITTI, TUM and EuRoC with T_BS applied, ``ned`` for TartanAir); sources: the other
+    files read (frame lists, calibration, timestamps, ground truth), which no output may replace.
     """
 
     name: str
@@ -44,6 +45,7 @@ class DatasetSequence:
     image_size: tuple[int, int]
     distortion: tuple[float, ...] | None = None
     ground_truth: Trajectory | None = None
+    sources: tuple[Path, ...] = ()
 
     def __post_init__(self) -> None:
         stamps = np.array(self.timestamps, dtype=np.float64).reshape(-1)
@@ -52,6 +54,7 @@ class DatasetSequence:
         stamps.setflags(write=False)
         object.__setattr__(self, "timestamps", stamps)
         object.__setattr__(self, "frames", tuple(Path(f) for f in self.frames))
+        object.__setattr__(self, "sources", tuple(Path(f) for f in self.sources if Path(f).exists()))
         object.__setattr__(self, "intrinsics", tuple(float(v) for v in self.intrinsics))
         if self.distortion is not None:
             object.__setattr__(self, "distortion", tuple(float(v) for v in self.distortion))

@@ -25,4 +25,4 @@ def read_tartanair_sequence(root: Path, gt: Path | None = None) -> DatasetSequen
         ground_truth = stamp_by_index(read_tartanair(gt_path, Convention.NED.value), stamps, gt_path)
     return DatasetSequence(name=root.name, kind=DatasetKind.TARTANAIR, root=root, frames=tuple(frames),
                            timestamps=stamps, intrinsics=TARTANAIR_INTRINSICS, image_size=image_size(frames[0]),
-                           distortion=None, ground_truth=ground_truth)
+                           distortion=None, ground_truth=ground_truth, sources=(gt_path,))

@@ -53,4 +53,4 @@ def read_tum_sequence(root: Path, gt: Path | None = None, camera: str | None = N
     ground_truth = read_tum(gt_path, Convention.CAMERA.value) if (gt is not None or gt_path.exists()) else None
     return DatasetSequence(name=root.name, kind=DatasetKind.TUM, root=root, frames=tuple(frames),
                            timestamps=np.array(stamps), intrinsics=intrinsics, image_size=image_size(frames[0]),
-                           distortion=distortion, ground_truth=ground_truth)
+                           distortion=distortion, ground_truth=ground_truth, sources=(listing, gt_path))

@@ -11,6 +11,7 @@ with the same alignment flags (``--align none`` for plain ``evo_rpe``).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -23,6 +24,7 @@ from mvoformer.runtime.evaluation.errors import EvaluationError
 from mvoformer.runtime.evaluation.kitti import KITTI_LENGTHS, KITTI_STEP, kitti_metrics
 from mvoformer.runtime.evaluation.statistics import error_statistics
 from mvoformer.runtime.evaluation.tartanvo import rescale_to_gt_motion
+from mvoformer.runtime.limits import check_tolerance
 from mvoformer.runtime.trajectory import Convention, Trajectory
 
 
@@ -45,10 +47,12 @@ class EvaluationConfig:
     def __post_init__(self) -> None:
         object.__setattr__(self, "align", Alignment(self.align))
         object.__setattr__(self, "delta_unit", DeltaUnit(self.delta_unit))
-        if self.delta_unit is DeltaUnit.FRAMES and (self.delta < 1 or float(self.delta) != int(self.delta)):
+        if self.delta_unit is DeltaUnit.FRAMES and not (math.isfinite(self.delta) and self.delta >= 1
+                                                        and self.delta == int(self.delta)):
             raise EvaluationError(f"--delta in frames must be a positive integer, got {self.delta:g}")
-        if self.delta_unit is DeltaUnit.METRES and not self.delta > 0:
-            raise EvaluationError(f"--delta in metres must be positive, got {self.delta:g}")
+        if self.delta_unit is DeltaUnit.METRES and not 0 < self.delta < math.inf:
+            raise EvaluationError(f"--delta in metres must be positive and finite, got {self.delta:g}")
+        check_tolerance(self.t_max_diff)
 
 
 @dataclass(frozen=True, eq=False)

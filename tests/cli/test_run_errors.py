@@ -142,7 +142,7 @@ def test_principal_point_checked_against_the_first_frame(frames, model, text, tm
 def test_missing_intrinsics_and_bad_distortion(frames, fake_model, mvo_run):
     assert_error(mvo_run(frames, "--model", fake_model), "--intrinsics fx,fy,cx,cy is required")
     assert_error(mvo_run(frames, "--intrinsics", K, "--distortion", "0.1,0.2,0", "--model", fake_model),
-                 "--distortion needs 4 or 5 comma-separated numbers, got 3")
+                 "--distortion needs 4 or 5 or 8 comma-separated numbers, got 3")
 
 
 @pytest.mark.parametrize("args,fragment", [

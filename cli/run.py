@@ -8,14 +8,18 @@ Examples:
 
 from __future__ import annotations
 
+import os
+import sys
 from pathlib import Path
 from typing import Optional
 
 import typer
 
+from mvoformer.cli.common import VERSION_OPTION, Command, command_app, run_app
 from mvoformer.runtime.backend import Backend
 from mvoformer.runtime.datasets.sequence import DatasetKind
 from mvoformer.runtime.errors import describe, fail, one_line_errors
+from mvoformer.runtime.output_paths import STDOUT
 from mvoformer.runtime.pose_chain import ScaleMode
 from mvoformer.runtime.preprocess import ResizePolicy
 from mvoformer.runtime.providers import Device
@@ -23,34 +27,41 @@ from mvoformer.runtime.run.options import RunOptions
 from mvoformer.runtime.trajectory import OutputFormat
 
 INTERRUPTED_EXIT_CODE = 130  # 128 + SIGINT, as a shell reports a Ctrl-C
+BROKEN_PIPE_EXIT_CODE = 141  # 128 + SIGPIPE, as a shell reports a writer whose reader ended
 
-app = typer.Typer(add_completion=False, pretty_exceptions_show_locals=False,
-                  help="Monocular visual odometry with MVOFormer on onnxruntime: frames in, camera trajectory out.")
+app = command_app("Monocular visual odometry with MVOFormer on onnxruntime: frames in, camera trajectory out.")
 
 
-@app.command()
+@app.command(cls=Command, name="mvo-run")
 @one_line_errors
 def run(
     input: str = typer.Argument(..., help="Video file, image folder or glob ('frames/*.png'); a dataset folder "
                                 "with --dataset."),
     intrinsics: Optional[str] = typer.Option(
-        None, "--intrinsics", help="fx,fy,cx,cy in pixels of the input frames, or a calibration file "
-        "'fx fy cx cy [k1 k2 p1 p2 [k3]]' (optional with --dataset)."),
+        None, "--intrinsics", "--calib", help="fx,fy,cx,cy in pixels of the input frames, or a calibration file: "
+        "'fx fy cx cy [k1 k2 p1 p2 [k3 [k4 k5 k6]]]' (DPVO, DROID-SLAM) or KITTI's calib.txt (optional with "
+        "--dataset)."),
+    calib_row: Optional[int] = typer.Option(
+        None, "--calib-row", help="The camera's row of a KITTI calib.txt (2 for P2; default: the image "
+        "folder's, image_2 -> P2)."),
     model: Optional[Path] = typer.Option(None, "--model", help="Model directory from mvo-export "
                                          "(default: the bundled model)."),
     dataset: Optional[DatasetKind] = typer.Option(
         None, "--dataset", help="INPUT is a dataset sequence: intrinsics, distortion, timestamps, GT from it."),
-    distortion: Optional[str] = typer.Option(None, "--distortion", help="k1,k2,p1,p2[,k3] (OpenCV radial-tangential)."),
+    distortion: Optional[str] = typer.Option(None, "--distortion", help="k1,k2,p1,p2[,k3[,k4,k5,k6]] (OpenCV's "
+                                             "radial-tangential or rational model)."),
     stride: int = typer.Option(1, "--stride", help="Use every n-th frame."),
     start: int = typer.Option(0, "--start", help="Index of the first frame used."),
     max_frames: Optional[int] = typer.Option(None, "--max-frames", help="Stop after this many frames."),
     fps: Optional[float] = typer.Option(
         None, "--fps", help="Timestamps = index / fps (image names that are not timestamps; overrides a video's)."),
     output: Optional[Path] = typer.Option(
-        None, "--output", "-o", help="Trajectory file (default: ./<input name>_traj.txt, overwritten)."),
+        None, "--output", "-o", help="Trajectory file (default: ./<sequence>_traj.txt, overwritten; '-': standard "
+        "output, the summary then goes to stderr)."),
     fmt: OutputFormat = typer.Option("tum", "--format", help="Trajectory format (tartanair is written in NED)."),
     motions: Optional[Path] = typer.Option(
-        None, "--motions", help="Also write the raw motion of every pair: 'tx ty tz rx ry rz' (NED, after pose_std)."),
+        None, "--motions", help="Also write the raw motion of every pair: 'tx ty tz rx ry rz' (NED, after pose_std; "
+        "'-': standard output)."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Top-down PNG of the trajectory (aligned onto the GT "
                                         "when there is one)."),
     device: Device = typer.Option(Device.AUTO, "--device", help="onnxruntime execution provider (falls back to cpu)."),
@@ -65,18 +76,24 @@ def run(
     backend: Backend = typer.Option(Backend.BA, "--backend", help="ba: bundle adjustment over flow tracks (one "
                                     "consistent scale, poses final a few keyframes later); none: the network's "
                                     "motions chained as they are (the official path)."),
+    version: bool = VERSION_OPTION,
 ) -> None:
     """Track INPUT and write its trajectory, one pose per line as it is computed (Ctrl-C keeps them all)."""
     from mvoformer.runtime.run.plan import plan
     from mvoformer.runtime.run.report import warnings_to_stderr
 
-    options = RunOptions(input=input, intrinsics=intrinsics, model=model, dataset=dataset, distortion=distortion,
+    options = RunOptions(input=input, intrinsics=intrinsics, calib_row=calib_row, model=model, dataset=dataset,
+                         distortion=distortion,
                          stride=stride, start=start, max_frames=max_frames, fps=fps, output=output, fmt=fmt,
                          motions=motions, plot=plot, device=device, threads=threads, gt=gt, scale=scale,
                          t_max_diff=t_max_diff, resize=resize, backend=backend)
     with warnings_to_stderr() as warnings:
         result = plan(options).execute(warnings)
-    typer.echo(result.report)
+    to_stdout = STDOUT in (output, motions)
+    if to_stdout and isinstance(result.error, BrokenPipeError):  # the reader went away (| head): stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # nothing more reaches the closed pipe
+        raise typer.Exit(BROKEN_PIPE_EXIT_CODE)
+    typer.echo(result.report, err=to_stdout)  # never mixed into a trajectory on standard output
     if result.error is not None:
         fail(describe(result.error))
     if result.interrupted:
@@ -85,7 +102,7 @@ def run(
 
 
 def main() -> None:
-    app()
+    run_app(app)
 
 
 if __name__ == "__main__":

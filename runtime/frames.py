@@ -2,11 +2,13 @@
 
 Timestamps: a video's come from the container (presentation time of each decoded frame). An image
 folder's come from the file names when those are timestamps (EuRoC's nanoseconds, TUM's seconds); names
-that merely count frames (KITTI's 000000.png, ...) are indices, and their timestamp is index / fps.
+that merely count frames (KITTI's 000000.png, ...) are indices, and their timestamp is index / fps, the
+rate being --fps or, assumed, DEFAULT_FPS. ``clock`` says which, for the run's header and summary.
 
 Corrupt frames: an image file that does not decode, or a video frame that fails mid-stream, is skipped
-with a warning and counted in ``skipped``; the stream goes on. A video that yields no frame at all is
-an error.
+with a warning and counted in ``skipped``; the stream goes on (libpng's own message for the damaged file
+is kept off the terminal: the warning says it). A video that yields no frame at all is an error. Only
+files are frames: a folder named ``x.png`` is not one.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import logging
 import os
 import re
 from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -46,7 +49,24 @@ def _natural_key(path: str):
     return [int(t) if t.isdigit() else t.lower() for t in re.split(r"(\d+)", os.path.basename(path))]
 
 
-def name_timestamps(paths: list[str], fps: float | None) -> list[float]:
+@dataclass(frozen=True)
+class FrameTimes:
+    """Timestamps of image files and where they come from."""
+
+    times: list[float]
+    clock: str  # for the run's header and summary
+    assumed_fps: float | None = None  # the rate of index / fps timestamps that no one gave
+
+
+def index_clock(fps: float | None, what: str = "frame index") -> tuple[str, float | None]:
+    """(the clock's description, the assumed rate or None) of index / fps timestamps."""
+    if fps is not None:
+        return f"{what} / {fps:g} fps (--fps)", None
+    return (f"{what} / {DEFAULT_FPS:g} fps, assumed: the image names are not timestamps (set --fps)",
+            DEFAULT_FPS)
+
+
+def name_timestamps(paths: list[str], fps: float | None) -> FrameTimes:
     """Timestamps of image files from their names, or index / fps where the names are not timestamps."""
     stems = [Path(p).stem for p in paths]
     values: list[float] | None = []
@@ -61,23 +81,50 @@ def name_timestamps(paths: list[str], fps: float | None) -> list[float]:
         counting = all(ints) and all(b - a == 1 for a, b in zip(values, values[1:]))
         if not counting:
             if all(ints) and min(values) > 1e14:  # nanoseconds since the epoch (EuRoC, ROS bags)
-                return [v * 1e-9 for v in values]
-            if all(b > a for a, b in zip(values, values[1:])):
-                return values  # seconds (TUM RGB-D)
+                times = FrameTimes([v * 1e-9 for v in values], "image file names (nanoseconds)")
+            elif all(b > a for a, b in zip(values, values[1:])):
+                times = FrameTimes(values, "image file names (seconds)")  # TUM RGB-D
+            else:
+                times = None
+            if times is not None:
+                if fps is not None:
+                    log.warning("--fps is not used: the image names are timestamps")
+                return times
+    clock, assumed = index_clock(fps)
+    if assumed is not None:
+        log.info("image names are not timestamps: using index / %g fps (set --fps)", assumed)
     rate = fps or DEFAULT_FPS
-    if fps is None:
-        log.info("image names are not timestamps: using index / %g fps (set --fps)", rate)
-    return [i / rate for i in range(len(paths))]
+    return FrameTimes([i / rate for i in range(len(paths))], clock, assumed)
+
+
+@contextmanager
+def _native_stderr_silenced() -> Iterator[None]:
+    """File descriptor 2 sent to /dev/null for a moment: libpng writes ``libpng error: IDAT: CRC error`` there
+    itself, past Python, for every damaged PNG that OpenCV then reports as undecodable."""
+    try:
+        saved = os.dup(2)
+    except OSError:  # no descriptor 2 at all: nothing to keep quiet
+        yield
+        return
+    quiet = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(quiet, 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(quiet)
 
 
 def list_images(source: str) -> list[str]:
     """Image files of a folder or a glob pattern, in natural order."""
     if os.path.isdir(source):
         paths = [os.path.join(source, f) for f in os.listdir(source) if f.lower().endswith(IMAGE_SUFFIXES)]
+        paths = [p for p in paths if os.path.isfile(p)]
         if not paths:
             raise InputError(f"no images ({', '.join(IMAGE_SUFFIXES[:3])}, ...) in folder {source}")
     else:
-        paths = [p for p in globlib.glob(source) if p.lower().endswith(IMAGE_SUFFIXES)]
+        paths = [p for p in globlib.glob(source) if p.lower().endswith(IMAGE_SUFFIXES) and os.path.isfile(p)]
         if not paths:
             raise InputError(f"no image files match {source}")
     return sorted(paths, key=_natural_key)
@@ -88,11 +135,13 @@ class FrameSource:
     ``max_frames``. ``skipped`` counts corrupt frames passed over."""
 
     def __init__(self, source: str, fps: float | None = None, start: int = 0, stride: int = 1,
-                 max_frames: int | None = None, timestamps: list[float] | None = None):
+                 max_frames: int | None = None):
         self._set_options(source, fps, start, stride, max_frames)
         has_magic = globlib.has_magic(source)
         if not has_magic and not os.path.exists(source):
             raise InputError(f"input not found: {source}")
+        if not has_magic and not (os.path.isfile(source) or os.path.isdir(source)):
+            raise InputError(f"input {source} is neither a file nor a folder (a device, a FIFO?)")
         self.is_video = not has_magic and os.path.isfile(source)
         if self.is_video:
             if source.lower().endswith(IMAGE_SUFFIXES):
@@ -100,22 +149,25 @@ class FrameSource:
             cap = cv2.VideoCapture(source)
             if not cap.isOpened():
                 raise InputError(f"cannot open video {source}: not a video file or unsupported codec")
-            self.frame_count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
-            self.video_fps = cap.get(cv2.CAP_PROP_FPS) or None
+            # Containers may announce no count (0, or a negative sentinel) and no or a nonsensical rate.
+            count, rate = cap.get(cv2.CAP_PROP_FRAME_COUNT), cap.get(cv2.CAP_PROP_FPS)
+            self.frame_count = int(count) if np.isfinite(count) and count > 0 else 0
+            self.video_fps = float(rate) if np.isfinite(rate) and rate > 0 else None
             cap.release()
+            self.clock = index_clock(fps, "video frame index")[0] if fps else "video container presentation time"
         else:
             paths = list_images(source)
-            self._set_images(paths, timestamps if timestamps is not None else name_timestamps(paths, fps))
+            self._set_images(paths, name_timestamps(paths, fps))
 
     @classmethod
     def from_paths(cls, paths: list[str | Path], timestamps: list[float], start: int = 0, stride: int = 1,
-                   max_frames: int | None = None) -> FrameSource:
+                   max_frames: int | None = None, clock: str = "given") -> FrameSource:
         """A source over an explicit, ordered list of image files with their timestamps (a dataset's frame
-        list, which need not be every image of its folder)."""
+        list, which need not be every image of its folder); ``clock`` says where the timestamps come from."""
         self = cls.__new__(cls)
         self._set_options(str(Path(paths[0]).parent) if paths else "", None, start, stride, max_frames)
         self.is_video = False
-        self._set_images([str(p) for p in paths], [float(t) for t in timestamps])
+        self._set_images([str(p) for p in paths], FrameTimes([float(t) for t in timestamps], clock))
         return self
 
     def _set_options(self, source: str, fps: float | None, start: int, stride: int, max_frames: int | None):
@@ -130,11 +182,13 @@ class FrameSource:
         self.paths: list[str] = []
         self.times: list[float] = []
         self.video_fps = None
+        self.assumed_fps: float | None = None
 
-    def _set_images(self, paths: list[str], times: list[float]) -> None:
-        if len(times) != len(paths):
-            raise InputError(f"{len(times)} timestamps for {len(paths)} images in {self.source}")
-        self.paths, self.times, self.frame_count = paths, times, len(paths)
+    def _set_images(self, paths: list[str], times: FrameTimes) -> None:
+        if len(times.times) != len(paths):
+            raise InputError(f"{len(times.times)} timestamps for {len(paths)} images in {self.source}")
+        self.paths, self.times, self.frame_count = paths, times.times, len(paths)
+        self.clock, self.assumed_fps = times.clock, times.assumed_fps
 
     @property
     def rate(self) -> float:
@@ -162,7 +216,8 @@ class FrameSource:
         for i, path in enumerate(self.paths):
             if not self._wanted(i):
                 continue
-            image = cv2.imread(path, cv2.IMREAD_UNCHANGED)
+            with _native_stderr_silenced():
+                image = cv2.imread(path, cv2.IMREAD_UNCHANGED)
             if image is None or image.size == 0:
                 self.skipped += 1
                 log.warning("skipping %s: the file does not decode as an image", path)

@@ -91,12 +91,22 @@ class Odometry:
         self.stage.reset()
         self.frames = 0
 
-    def track(self, frame: np.ndarray, timestamp: float | None = None, step_length: float | None = None) -> list[Pose]:
-        """Add one decoded frame; returns the poses now final, in frame order. ``step_length`` (scale mode
-        ``gt``) is the length the translation of this frame's step is rescaled to."""
+    def check_frame(self, frame: np.ndarray) -> None:
+        """Preprocess ``frame`` as `track` would, without tracking it: what this odometry cannot take (its
+        intrinsics, its distortion, its type or channels, a size other than the stream's) raises here, so
+        a caller can learn it before opening any output."""
+        self._preprocessor(frame)(frame, self.bgr)
+
+    def _preprocessor(self, frame: np.ndarray) -> Preprocessor:
         if self.preprocess is None:
             self.preprocess = Preprocessor(frame.shape[:2], self.motion.input_size, self.intrinsics,
                                            self.distortion, self.resize)
+        return self.preprocess
+
+    def track(self, frame: np.ndarray, timestamp: float | None = None, step_length: float | None = None) -> list[Pose]:
+        """Add one decoded frame; returns the poses now final, in frame order. ``step_length`` (scale mode
+        ``gt``) is the length the translation of this frame's step is rescaled to."""
+        self._preprocessor(frame)
         with self.times.timed("preprocess"):
             image = self.preprocess(frame, self.bgr)  # (1, 3, H, W)
         cur = self.motion.encode(image)

@@ -40,12 +40,12 @@ class Block:
 sys.meta_path.insert(0, Block())
 import mvoformer.runtime as rt
 mods = [m.name for m in pkgutil.walk_packages(rt.__path__, 'mvoformer.runtime.')]
-for name in mods + ['mvoformer.cli.run', 'mvoformer.cli.eval']:
+for name in mods + ['mvoformer.cli.common', 'mvoformer.cli.run', 'mvoformer.cli.eval']:
     importlib.import_module(name)
 assert len(mods) > 20, mods
 new = {'camera', 'errors', 'version', 'graph_chain', 'stage', 'odometry', 'motion', 'motion.network',
        'motion.classical', 'motion.two_view', 'run', 'run.options', 'run.plan', 'run.inputs', 'run.outputs',
-       'run.loop', 'run.report', 'run.evaluate'}
+       'run.loop', 'run.report', 'run.evaluate', 'calibration', 'limits', 'output_paths', 'onnx_metadata'}
 assert {'mvoformer.runtime.' + m for m in new} <= set(mods), sorted(mods)
 print(len(mods))
 """

@@ -80,6 +80,11 @@ def match_timestamps(stamps_1: np.ndarray, stamps_2: np.ndarray, max_diff: float
     return np.nonzero(keep)[0].astype(np.int64), idx_2[keep]
 
 
+def duplicate_timestamps(stamps: np.ndarray | None) -> int:
+    """How many timestamps repeat an earlier one (0 without timestamps)."""
+    return 0 if stamps is None else int(len(stamps) - np.unique(stamps).size)
+
+
 def time_span(stamps: np.ndarray) -> str:
     """'[first, last] s' of (N,) timestamps, for error messages."""
     return f"[{stamps.min():.6f}, {stamps.max():.6f}] s"

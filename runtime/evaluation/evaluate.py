@@ -19,7 +19,7 @@ import numpy as np
 
 from mvoformer.runtime.evaluation import metrics
 from mvoformer.runtime.evaluation.alignment import Alignment, Similarity, align
-from mvoformer.runtime.evaluation.association import Association, associate
+from mvoformer.runtime.evaluation.association import Association, associate, duplicate_timestamps
 from mvoformer.runtime.evaluation.errors import EvaluationError
 from mvoformer.runtime.evaluation.kitti import KITTI_LENGTHS, KITTI_STEP, kitti_metrics
 from mvoformer.runtime.evaluation.statistics import error_statistics
@@ -144,6 +144,11 @@ def compare(est: Trajectory, gt: Trajectory, config: EvaluationConfig | None = N
         if len(traj) < 2:
             raise EvaluationError(f"the {name} has {len(traj)} pose; an evaluation needs at least 2")
     est, warnings = _same_convention(est, gt)
+    for name, traj in (("estimate", est), ("ground truth", gt)):
+        repeated = duplicate_timestamps(traj.timestamps)
+        if repeated:
+            warnings.append(f"the {name} has {repeated} duplicate timestamp{'s' if repeated != 1 else ''}: "
+                            "poses at one time cannot be told apart in the association")
     assoc = associate(est, gt, config.t_max_diff, config.t_offset)
     if len(assoc) < 2:
         raise EvaluationError(f"only {len(assoc)} pose pair matched; an evaluation needs at least 2")

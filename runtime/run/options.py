@@ -17,6 +17,7 @@ from mvoformer.runtime.trajectory import OutputFormat
 class RunOptions:
     input: str  # a video, an image folder or glob; a dataset folder with ``dataset``
     intrinsics: str | None = None  # "fx,fy,cx,cy" or a calibration file (optional with ``dataset``)
+    calib_row: int | None = None  # the camera's projection row of a KITTI calib.txt
     model: Path | None = None  # a model directory; None: the bundled default model
     dataset: DatasetKind | None = None
     distortion: str | None = None  # "k1,k2,p1,p2[,k3]"

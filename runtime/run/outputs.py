@@ -1,79 +1,54 @@
-"""What one odometry run writes, checked before any work: the trajectory, the raw motions, the plot.
+"""What one odometry run writes besides the trajectory: its default name, and the raw motions.
 
-Every path is tried for writing up front (a missing folder, a folder in the way, a read-only place, a
-plot name OpenCV cannot encode, two outputs on one file, an output on the input) so a run never ends
-in an error after the work is done. Files are opened only once the input and the model are known good,
-so a run refused at start leaves an earlier result in place.
+The paths are checked before any work by `runtime.output_paths` (writable, distinct, never a file the run
+reads); files are opened only once the input and the model are known good, so a run refused at start
+leaves an earlier result in place.
 """
 
 from __future__ import annotations
 
 import glob as globlib
-import os
 from pathlib import Path
 from typing import Iterable
 
-import cv2
 import numpy as np
 
 from mvoformer.runtime.contract import MOTION_FRAME
-from mvoformer.runtime.errors import InputError
 from mvoformer.runtime.line_writer import LineWriter, comment_lines
 
 TRAJECTORY_SUFFIX = "_traj.txt"
+# Folder names that say which camera or stream, not which sequence (KITTI, TUM RGB-D, EuRoC, TartanAir
+# and common habits): a default name made of them alone would be the same for every sequence.
+GENERIC_FOLDERS = frozenset({"image_0", "image_1", "image_2", "image_3", "image_left", "image_right", "rgb",
+                             "depth", "cam0", "cam1", "data", "mav0", "images", "image", "imgs", "img", "frames"})
+
+
+def sequence_name(folder: Path) -> str:
+    """The folder's name, prefixed by its parents' names while the names are generic ones
+    (``kitti/00/image_2`` -> ``00_image_2``, ``V1_01/mav0/cam0/data`` -> ``V1_01_mav0_cam0_data``)."""
+    parts = folder.resolve().parts[1:]  # without the root
+    names: list[str] = []
+    for part in reversed(parts):
+        names.insert(0, part)
+        if part.lower() not in GENERIC_FOLDERS:
+            break
+    return "_".join(names)
 
 
 def default_output(source: str) -> Path:
-    """``<name>_traj.txt`` in the current folder (a relative path), ``<name>`` being the video's stem, the
-    image or dataset folder's name, or for a glob the folder its pattern starts in (``seq/*.png`` -> ``seq``).
-    Inputs often live in read-only dataset folders, so the default is never beside them."""
+    """``<name>_traj.txt`` in the current folder (a relative path), ``<name>`` being the video's stem, or the
+    sequence name (`sequence_name`) of the image or dataset folder or of the folder a glob's pattern starts
+    in (``seq/*.png`` -> ``seq``). Inputs often live in read-only dataset folders, so the default is never
+    beside them."""
     path = Path(source)
     if globlib.has_magic(source):
         fixed = next((i for i, p in enumerate(path.parts) if globlib.has_magic(p)), len(path.parts))
-        name = Path(*path.parts[:fixed]).resolve().name if fixed else Path.cwd().name
+        name = sequence_name(Path(*path.parts[:fixed]) if fixed else Path.cwd())
     elif path.is_dir():
-        name = path.resolve().name
+        name = sequence_name(path)
     else:
         name = path.stem
     return Path(f"{name or 'trajectory'}{TRAJECTORY_SUFFIX}")
-
-
-def check_writable(path: Path, what: str) -> None:
-    """An `InputError` naming ``what`` unless ``path`` can be created (or appended to) now; a file made by
-    the check is removed again, an existing one is left untouched."""
-    path = Path(path)
-    if path.is_dir():
-        raise InputError(f"{what} {path} is a folder, not a file name")
-    if not path.parent.is_dir():
-        raise InputError(f"{what} {path}: the folder {path.parent} does not exist")
-    existed = path.exists()
-    try:
-        with open(path, "a", encoding="utf-8"):
-            pass
-    except OSError as e:
-        raise InputError(f"{what} {path} is not writable ({e.strerror or e})") from None
-    if not existed:
-        path.unlink()
-
-
-def check_outputs(outputs: dict[str, Path | None], input_path: str | None = None) -> None:
-    """Check every given output path (``{"--output": path, "--plot": path, ...}``): writable, distinct,
-    not the input, and the plot's name an image format OpenCV writes."""
-    given = {what: Path(p) for what, p in outputs.items() if p is not None}
-    seen: dict[Path, str] = {}
-    for what, path in given.items():
-        key = Path(os.path.abspath(path))
-        if key in seen:
-            raise InputError(f"{seen[key]} and {what} are the same file {path}")
-        seen[key] = what
-        if input_path is not None and os.path.isfile(input_path) and path.exists() \
-                and os.path.samefile(input_path, path):
-            raise InputError(f"{what} {path} is the input file")
-    plot = given.get("--plot")
-    if plot is not None and not cv2.haveImageWriter(str(plot)):
-        raise InputError(f"--plot {plot}: OpenCV cannot write this image type (name it .png)")
-    for what, path in given.items():
-        check_writable(path, what)
 
 
 class MotionWriter(LineWriter):

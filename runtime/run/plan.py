@@ -1,9 +1,12 @@
 """The mvo-run use case: `plan` checks everything a run needs, `RunPlan.execute` runs it.
 
-`plan` makes every check once, cheapest first, before any output is opened: the options, the input and
-its calibration, the ground truth (``--scale gt`` needs it; it must share timestamps with the frames), the
-output paths, the first decoded frame (the intrinsics must fit its size), the model directory, and last
-the onnxruntime sessions. Bad input is a one-line error (`runtime.errors`); nothing has been written.
+`plan` makes every check that can be made before the first pose, once, cheapest first, before any output
+is opened: the options, the input and its calibration, the ground truth (``--scale gt`` needs it; it must
+share timestamps with the frames, and fewer than 90 % shared is warned of), the output paths (writable,
+distinct, none of them a file the run reads), the first two decodable frames (the intrinsics must fit
+their size), the model directory, the onnxruntime sessions, and last both frames through the odometry's
+preprocessing. Bad input is a one-line error (`runtime.errors`); nothing has been written, so an earlier
+result under the same name is intact.
 
 `RunPlan.execute` opens the files and streams: each final pose (and its raw motion) is written and flushed
 as it comes. The first Ctrl-C lets the current frame finish, flushes the trajectory stage into the files
@@ -14,6 +17,7 @@ Then come the summary and, with ground truth or ``--plot``, the evaluation and t
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Iterator
 from contextlib import ExitStack
@@ -26,14 +30,16 @@ from mvoformer.runtime.camera import check_intrinsics
 from mvoformer.runtime.errors import InputError
 from mvoformer.runtime.frames import Frame
 from mvoformer.runtime.gt_steps import GroundTruthSteps, require_common_timestamps
+from mvoformer.runtime.limits import check_threads, check_tolerance
 from mvoformer.runtime.model_dir import ModelError, ModelSpec, load_model_dir
 from mvoformer.runtime.odometry import Odometry, Pose
+from mvoformer.runtime.output_paths import STDOUT, check_outputs
 from mvoformer.runtime.pose_chain import ScaleMode
 from mvoformer.runtime.run.evaluate import evaluate_and_plot
 from mvoformer.runtime.run.inputs import RunInput, open_input
 from mvoformer.runtime.run.loop import PoseLog, StopOnSignal, track_frames
 from mvoformer.runtime.run.options import RunOptions
-from mvoformer.runtime.run.outputs import MotionWriter, check_outputs, default_output
+from mvoformer.runtime.run.outputs import MotionWriter, default_output
 from mvoformer.runtime.run.report import Progress, RunResult, WarningHandler, format_summary
 from mvoformer.runtime.trajectory import OutputFormat, TrajectoryWriter
 from mvoformer.runtime.version import package_version
@@ -49,6 +55,10 @@ FORMAT_NOTES = {
     OutputFormat.TARTANAIR: "tartanair: tx ty tz qx qy qz qw, no timestamps",
 }
 CONVENTION_NOTES = {"camera": "x right, y down, z forward", "ned": "x forward, y right, z down"}
+MIN_MATCHED_SHARE = 0.9  # of the frames with a ground-truth pose: below this, the likely cause is named
+TO_STDOUT = ("--output", "--motions")  # the outputs that may be '-'
+
+log = logging.getLogger("mvoformer")
 
 
 @dataclass(frozen=True, eq=False)
@@ -60,7 +70,7 @@ class RunPlan:
     output: Path  # the trajectory file
     spec: ModelSpec
     frame_size: tuple[int, int]  # (height, width) of the decoded frames
-    frames: Iterator[Frame]  # the first frame (decoded by the plan) and the rest
+    frames: Iterator[Frame]  # the first two frames (decoded by the plan) and the rest
     odometry: Odometry
     steps: GroundTruthSteps | None  # scale mode gt: each pair's step length
 
@@ -128,9 +138,6 @@ class RunPlan:
         result.seconds = time.perf_counter() - t0
         progress.close()
         result.skipped = self.input.frames.skipped
-        if result.error is None and not result.interrupted and result.frames < 2:
-            result.error = InputError(f"fewer than two frames of {o.input} decode: no motion to estimate (the "
-                                      f"trajectory holds {result.frames} pose)")
         result.report = "\n".join(self._report(result, keep))
         return result
 
@@ -145,49 +152,72 @@ class RunPlan:
 
     def _report(self, result: RunResult, keep: PoseLog | None) -> list[str]:
         o, times = self.options, self.odometry.times
+        trajectory, motions = (None if p is None else "standard output" if p == STDOUT else str(p)
+                               for p in (self.output, o.motions))
         lines = [f"providers:     {', '.join(self.odometry.providers)}",
-                 format_summary(result, times.seconds, times.calls, trajectory=str(self.output),
-                                motions=None if o.motions is None else str(o.motions),
+                 f"timestamps:    {self.input.clock}",
+                 format_summary(result, times.seconds, times.calls, trajectory=trajectory, motions=motions,
                                 gt_unmatched=self.steps.unmatched if self.steps else 0, t_max_diff=o.t_max_diff)]
         done = self.odometry.stage.summary()
         if done is not None:
-            lines.insert(1, f"backend:       {done}")
+            lines.insert(2, f"backend:       {done}")
         if keep is not None and len(keep) >= 2:
             lines += evaluate_and_plot(keep.trajectory(), self.input.ground_truth, self.input.ground_truth_source,
-                                       str(self.output), o.plot, o.t_max_diff)
+                                       trajectory, o.plot, o.t_max_diff)
         return lines
 
 
 def plan(options: RunOptions) -> RunPlan:
     """Check everything a run needs (see the module docstring); raises a one-line error, writes nothing."""
     o = options
-    if o.threads is not None and o.threads < 1:
-        raise InputError(f"--threads must be at least 1, got {o.threads}")
+    check_threads(o.threads)
+    check_tolerance(o.t_max_diff)
     src = open_input(o.input, o.dataset.value if o.dataset else None, o.intrinsics, o.distortion, o.gt, o.fps,
-                     o.start, o.stride, o.max_frames)
+                     o.start, o.stride, o.max_frames, o.calib_row)
     if o.scale is ScaleMode.GT and src.ground_truth is None:
         raise InputError("--scale gt needs ground truth: --gt FILE, or a --dataset folder that has it")
     if src.ground_truth is not None:
-        require_common_timestamps(src.ground_truth, src.planned_timestamps(), o.t_max_diff, src.ground_truth_source)
+        _check_ground_truth_share(src, o.t_max_diff)
     output = o.output or default_output(o.input)
-    check_outputs({"--output": output, "--motions": o.motions, "--plot": o.plot}, o.input)
-    first, frames = _first_frame(src)
+    outputs = {"--output": output, "--motions": o.motions, "--plot": o.plot}
+    check_outputs(outputs, src.reads, TO_STDOUT)
+    head, rest = _first_two_frames(src)
     spec = _model_spec(o.model)
+    check_outputs(outputs, {"a file of the model directory": spec.files}, TO_STDOUT)
     steps = GroundTruthSteps(src.ground_truth, o.t_max_diff) if o.scale is ScaleMode.GT else None
     odometry = Odometry(spec, intrinsics=src.intrinsics, distortion=src.distortion, device=o.device,
                         threads=o.threads, scale=o.scale, resize=o.resize, backend=o.backend)
-    return RunPlan(o, src, output, spec, first.image.shape[:2], chain([first], frames), odometry, steps)
+    for frame in head:
+        odometry.check_frame(frame.image)
+    return RunPlan(o, src, output, spec, head[0].image.shape[:2], chain(head, rest), odometry, steps)
 
 
-def _first_frame(src: RunInput) -> tuple[Frame, Iterator[Frame]]:
-    """The first decodable frame, its size checking the intrinsics, and the iterator that goes on after it."""
+def _check_ground_truth_share(src: RunInput, t_max_diff: float) -> None:
+    """Two frames at least must have a ground-truth pose; below MIN_MATCHED_SHARE of them, a warning names
+    the likely cause (an assumed frame rate, ground truth of another rate or part of the sequence)."""
+    planned = src.planned_timestamps()
+    matched = require_common_timestamps(src.ground_truth, planned, t_max_diff, src.ground_truth_source)
+    if matched >= MIN_MATCHED_SHARE * len(planned):
+        return
+    f = src.frames
+    cause = (f"the frame rate is assumed ({f.assumed_fps:g} fps): give the recording's --fps"
+             if f.assumed_fps is not None else
+             "is the ground truth of another rate, a stride or another part of the sequence?")
+    log.warning("only %d of %d frames have a ground-truth pose within %g s (timestamps: %s): %s; the "
+                "evaluation covers those frames only", matched, len(planned), t_max_diff, src.clock, cause)
+
+
+def _first_two_frames(src: RunInput) -> tuple[list[Frame], Iterator[Frame]]:
+    """The first two decodable frames of ``src`` (one frame has no motion to estimate) and the iterator
+    that goes on after them; the first frame's size checks the intrinsics."""
     frames = iter(src.frames)
-    first = next(frames, None)  # a video with no decodable frame raises its own InputError here
-    if first is None:
-        raise InputError(f"no frame of {src.source} decodes")
-    height, width = first.image.shape[:2]
+    head = [frame for _, frame in zip(range(2), frames)]  # a video with no decodable frame raises here
+    if len(head) < 2:
+        raise InputError(f"fewer than two frames of {src.source} decode ({len(head)} of {len(src.frames) or '?'}, "
+                         f"{src.frames.skipped} skipped as corrupt): no motion to estimate")
+    height, width = head[0].image.shape[:2]
     check_intrinsics(src.intrinsics, width, height)
-    return first, frames
+    return head, frames
 
 
 def _model_spec(model: Path | None) -> ModelSpec:

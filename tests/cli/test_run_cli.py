@@ -26,14 +26,6 @@ def ok(result):
     return result
 
 
-@pytest.fixture(scope="module")
-def model(tmp_path_factory):
-    pytest.importorskip("torch")
-    from tests.support.tiny_models import tiny_model_dir
-
-    return tiny_model_dir(tmp_path_factory.mktemp("model"), "flow_only", "dis")
-
-
 def render(out, frames=FRAMES, size=(120, 160), video=True):
     from mvoformer.models.synthetic.clip import render_clip
 
@@ -148,7 +140,7 @@ def test_start_stride_max_frames_and_fps(clip, model, tmp_path, mvo_run):
     ok(mvo_run(video, "--intrinsics", k, "--model", model, "-o", tmp_path / "b.txt", "--fps", 4))
     traj = read_tum(tmp_path / "b.txt")
     np.testing.assert_allclose(traj.timestamps, np.arange(FRAMES) / 4.0, atol=1e-9)
-    assert "timestamps: video frame index / --fps" in (tmp_path / "b.txt").read_text()
+    assert "timestamps: video frame index / 4 fps (--fps)" in (tmp_path / "b.txt").read_text()
 
 
 def test_formats_hold_the_same_poses(clip, model, tmp_path, mvo_run):

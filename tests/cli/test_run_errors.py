@@ -12,61 +12,9 @@ import pytest
 
 from mvoformer.runtime.trajectory import read_tum
 
+from tests.support.bad_inputs import assert_error, image_folder, mjpg_video, textured
+
 K = "100,100,80,60"  # for 160x120 frames
-
-
-def assert_error(result, *fragments):
-    """Exit 2, and the last stderr line the only ``error:`` line, holding every fragment."""
-    assert result.exit_code == 2, (result.stdout, result.stderr)
-    assert "Traceback" not in result.output
-    lines = result.stderr.strip().splitlines()
-    errors = [line for line in lines if line.startswith("error: ")]
-    assert errors == [lines[-1]], result.stderr
-    for fragment in fragments:
-        assert fragment in lines[-1], lines[-1]
-    return result
-
-
-def textured(i, size=(120, 160)):
-    rng = np.random.default_rng(0)
-    base = cv2.resize(rng.integers(0, 255, (40, 60, 3), dtype=np.uint8), (260, 200), interpolation=cv2.INTER_CUBIC)
-    return np.ascontiguousarray(base[20 + i:20 + i + size[0], 30 + 2 * i:30 + 2 * i + size[1]])
-
-
-def mjpg_video(path, n):
-    """An MJPG .avi of ``n`` textured 160x120 frames at 10 fps."""
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 10.0, (160, 120))
-    for i in range(n):
-        writer.write(textured(i))
-    writer.release()
-    return path
-
-
-def image_folder(folder, n=6, size=(120, 160)):
-    folder.mkdir(parents=True, exist_ok=True)
-    for i in range(n):
-        cv2.imwrite(str(folder / f"{i:06d}.png"), textured(i, size))
-    return folder
-
-
-@pytest.fixture(scope="module")
-def model(tmp_path_factory):
-    pytest.importorskip("torch")
-    from tests.support.tiny_models import tiny_model_dir
-
-    return tiny_model_dir(tmp_path_factory.mktemp("model"), "flow_only", "dis")
-
-
-@pytest.fixture
-def frames(tmp_path):
-    return image_folder(tmp_path / "frames")
-
-
-@pytest.fixture
-def fake_model(tmp_path):
-    """A folder that is no model: errors found before the model is read must not need one."""
-    (tmp_path / "no_model").mkdir()
-    return tmp_path / "no_model"
 
 
 # ------------------------------------------------------------------------ input, found before any model work
@@ -103,13 +51,14 @@ def test_fewer_than_two_frames(tmp_path, model, fake_model, mvo_run):
     assert_error(mvo_run(two, "--intrinsics", K, "--model", fake_model, "--max-frames", 1),
                  "fewer than two frames", "--max-frames 1")
     assert_error(mvo_run(two, "--intrinsics", K, "--model", fake_model, "--start", 2), "fewer than two frames")
-    # known only once decoded: of two files one is corrupt; the one pose is kept in a valid file
+    # known only once decoded, still before any output: of two files one is corrupt; an earlier result stays
     (two / "000002.png").unlink()
     (two / "000001.png").write_bytes(b"broken")
-    result = assert_error(mvo_run(two, "--intrinsics", K, "--model", model, "-o", tmp_path / "t.txt"),
-                          "fewer than two frames of", "holds 1 pose")
-    assert "1 tracked, 0 motions, 1 corrupt frame skipped" in result.stdout
-    assert len(read_tum(tmp_path / "t.txt")) == 1
+    previous = tmp_path / "t.txt"
+    previous.write_text("an earlier result\n")
+    assert_error(mvo_run(two, "--intrinsics", K, "--model", model, "-o", previous),
+                 "fewer than two frames of", "decode (1 of 2, 1 skipped as corrupt)")
+    assert previous.read_text() == "an earlier result\n"
 
 
 @pytest.mark.parametrize("text,fragment", [

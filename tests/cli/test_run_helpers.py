@@ -18,7 +18,7 @@ from mvoformer.runtime.model_dir import DEFAULT_MODEL_DIR
 from mvoformer.runtime.pose_chain import ScaleMode
 from mvoformer.runtime.run.inputs import open_input
 from mvoformer.runtime.run.options import RunOptions
-from mvoformer.runtime.run.outputs import MotionWriter, check_outputs, check_writable, default_output, read_motions
+from mvoformer.runtime.run.outputs import MotionWriter, default_output, read_motions
 from mvoformer.runtime.run.plan import plan
 from mvoformer.runtime.run.report import Progress, RunResult, format_summary, stage_table, warnings_to_stderr
 from mvoformer.runtime.trajectory import OutputFormat, Trajectory
@@ -123,14 +123,15 @@ def test_default_output(tmp_path, monkeypatch):
     assert str(default_output("*.png")) == f"{tmp_path.name}_traj.txt"
 
 
-def test_output_checks(tmp_path):
-    check_writable(tmp_path / "new.txt", "--output")
-    assert not (tmp_path / "new.txt").exists()  # the probe leaves nothing behind
-    (tmp_path / "old.txt").write_text("keep")
-    check_outputs({"--output": tmp_path / "old.txt", "--motions": None, "--plot": tmp_path / "p.png"})
-    assert (tmp_path / "old.txt").read_text() == "keep"
-    with pytest.raises(InputError, match="--output and --plot are the same file"):
-        check_outputs({"--output": tmp_path / "a.png", "--plot": tmp_path / "x" / ".." / "a.png"})
+@pytest.mark.parametrize("folder, name", [
+    ("kitti/00/image_2", "00_image_2"), ("kitti/01/image_2", "01_image_2"), ("kitti/00/image_3", "00_image_3"),
+    ("V1_01/mav0/cam0/data", "V1_01_mav0_cam0_data"), ("rgbd_dataset_freiburg1_xyz/rgb", "rgbd_dataset_freiburg1_xyz_rgb"),
+    ("kitti/00", "00"), ("P001/image_left", "P001_image_left"),
+])
+def test_default_names_come_from_the_sequence_not_the_camera_folder(tmp_path, monkeypatch, folder, name):
+    (tmp_path / folder).mkdir(parents=True)
+    monkeypatch.chdir(tmp_path)
+    assert str(default_output(folder)) == str(default_output(f"{folder}/*.png")) == f"{name}_traj.txt"
 
 
 def test_motion_writer_round_trip(tmp_path):
@@ -151,8 +152,8 @@ def test_header_names_input_model_scale_and_convention(tmp_path):
     run = plan(RunOptions(str(tmp_path), intrinsics="500,500,320,240", distortion="0.1,0,0,0", stride=2,
                           output=tmp_path / "t.txt", fmt=OutputFormat.KITTI, scale=ScaleMode.UNIT))
     assert run.header()[1:] == [
-        f"input: {tmp_path} (images, 640x480 frames, start 0, stride 2); timestamps: image file names (or index / "
-        "fps where names only count frames)",
+        f"input: {tmp_path} (images, 640x480 frames, start 0, stride 2); timestamps: frame index / 30 fps, assumed: "
+        "the image names are not timestamps (set --fps)",
         f"model: {DEFAULT_MODEL_DIR} (flow_only, dis flow, input 320x240)",
         "intrinsics: fx 500 fy 500 cx 320 cy 240 (pixels of the input frames); distortion: 0.1,0,0,0; resize: cover",
         "scale: unit: every step has length 1",

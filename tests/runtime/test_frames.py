@@ -4,7 +4,7 @@ import cv2
 import numpy as np
 import pytest
 
-from mvoformer.runtime.frames import DEFAULT_FPS, FrameSource, name_timestamps
+from mvoformer.runtime.frames import DEFAULT_FPS, FrameSource, FrameTimes, name_timestamps
 from mvoformer.runtime.errors import InputError
 
 
@@ -47,11 +47,41 @@ def test_folder_name_timestamps(tmp_path):
 
 
 def test_counting_names_are_indices():
-    assert name_timestamps(["000000.png", "000001.png", "000002.png"], fps=10) == [0.0, 0.1, 0.2]
-    assert name_timestamps(["1305031102.175304.png", "1305031102.211214.png"], None) == [1305031102.175304,
-                                                                                          1305031102.211214]
-    assert name_timestamps(["a.png", "b.png"], fps=4) == [0.0, 0.25]
-    assert name_timestamps(["a.png", "b.png"], None) == [0.0, 1 / DEFAULT_FPS]
+    assert name_timestamps(["000000.png", "000001.png", "000002.png"], fps=10) == FrameTimes(
+        [0.0, 0.1, 0.2], "frame index / 10 fps (--fps)")
+    assert name_timestamps(["1305031102.175304.png", "1305031102.211214.png"], None) == FrameTimes(
+        [1305031102.175304, 1305031102.211214], "image file names (seconds)")
+    assert name_timestamps(["1403715273262142976.png", "1403715273312143104.png"], None).clock == \
+        "image file names (nanoseconds)"
+    assert name_timestamps(["a.png", "b.png"], fps=4).times == [0.0, 0.25]
+    assumed = name_timestamps(["a.png", "b.png"], None)
+    assert assumed == FrameTimes([0.0, 1 / DEFAULT_FPS], f"frame index / {DEFAULT_FPS:g} fps, assumed: the image "
+                                 "names are not timestamps (set --fps)", DEFAULT_FPS)
+
+
+def test_names_that_are_timestamps_say_fps_is_unused(caplog):
+    with caplog.at_level("WARNING", logger="mvoformer"):
+        assert name_timestamps(["1.5.png", "2.5.png"], fps=30).times == [1.5, 2.5]
+    assert caplog.messages == ["--fps is not used: the image names are timestamps"]
+
+
+def test_a_folder_named_like_an_image_is_no_frame(tmp_path):
+    folder = write_images(tmp_path / "f", ["000000.png", "000001.png"])
+    (folder / "000002.png").mkdir()
+    (folder / "x.jpg").mkdir()
+    assert [f.name for f in FrameSource(str(folder))] == ["000000.png", "000001.png"]
+    assert [f.name for f in FrameSource(str(folder / "*.png"))] == ["000000.png", "000001.png"]
+
+
+def test_damaged_png_is_skipped_without_libpng_output(tmp_path, capfd):
+    folder = write_images(tmp_path / "d", ["0.png", "1.png"], size=(64, 96))
+    cv2.imwrite(str(folder / "1.png"), np.random.default_rng(0).integers(0, 255, (64, 96, 3), dtype=np.uint8))
+    data = bytearray((folder / "1.png").read_bytes())
+    data[len(data) // 2] ^= 0xFF  # a bit flip inside the compressed data: libpng reports a CRC error itself
+    (folder / "1.png").write_bytes(bytes(data))
+    src = FrameSource(str(folder))
+    assert [f.name for f in src] == ["0.png"] and src.skipped == 1
+    assert "libpng" not in capfd.readouterr().err
 
 
 def test_glob_and_natural_order(tmp_path):

@@ -18,12 +18,12 @@ from typing import Optional
 
 import typer
 
+from mvoformer.cli.common import VERSION_OPTION, Command, command_app, run_app, torch_extra
 from mvoformer.runtime.contract import Configuration, FlowSource
 from mvoformer.runtime.dis_flow import DISPreset
 from mvoformer.runtime.errors import fail, one_line_errors
 
-app = typer.Typer(add_completion=False, pretty_exceptions_show_locals=False,
-                  help="Export MVOFormer checkpoints to an ONNX model directory for mvo-run.")
+app = command_app("Export MVOFormer checkpoints to an ONNX model directory for mvo-run.")
 
 
 class SeaRAFTVariant(str, Enum):
@@ -34,7 +34,7 @@ class SeaRAFTVariant(str, Enum):
     L = "L"
 
 
-@app.command()
+@app.command(cls=Command, name="mvo-export")
 @one_line_errors
 def export(
     mvoformer: Path = typer.Option(..., "--mvoformer", help="MVOFormer.pth, stage_1_model.pth or a checkpoint "
@@ -57,10 +57,12 @@ def export(
         None, "--dis-preset", help="DIS preset for --flow-source dis (default: the checkpoint's, else medium)."),
     force: bool = typer.Option(False, "--force", help="Export into a non-empty --out (its model files are replaced)."),
     verify: bool = typer.Option(True, "--verify/--no-verify", help="Compare each graph in ONNX Runtime with torch."),
+    version: bool = VERSION_OPTION,
 ) -> None:
     """Export the flow_features, flow, dino and decoder graphs the configuration needs, and manifest.json."""
-    from mvoformer.export.exporter import ParityError, check_output_dir, check_size, export_model_dir
-    from mvoformer.export.sources import load_sources
+    with torch_extra("mvo-export"):
+        from mvoformer.export.exporter import ParityError, check_output_dir, check_size, export_model_dir
+        from mvoformer.export.sources import load_sources
 
     # Cheap checks first: loading full-size checkpoints takes seconds.
     check_size(height, width)
@@ -84,7 +86,7 @@ def _print_graph(report) -> None:
 
 
 def main() -> None:
-    app()
+    run_app(app)
 
 
 if __name__ == "__main__":

@@ -11,15 +11,16 @@ Examples:
 from __future__ import annotations
 
 import os
+from enum import Enum
 from pathlib import Path
 from typing import List, Optional
 
 import typer
 
+from mvoformer.cli.common import VERSION_OPTION, Command, command_app, run_app, torch_extra
 from mvoformer.runtime.errors import one_line_errors
 
-app = typer.Typer(add_completion=False, pretty_exceptions_show_locals=False,
-                  help="Train or fine-tune MVOFormer (torch) from a recipe file.")
+app = command_app("Train or fine-tune MVOFormer (torch) from a recipe file.")
 
 # CLI option -> dotted config key.
 FLAG_KEYS = {"epochs": "epochs", "batch_size": "batch_size", "seed": "seed", "max_minutes": "run.max_minutes",
@@ -27,7 +28,24 @@ FLAG_KEYS = {"epochs": "epochs", "batch_size": "batch_size", "seed": "seed", "ma
              "precision": "run.precision"}
 
 
-@app.command()
+class TrainDevice(str, Enum):
+    """Mirrors mvoformer.models.training.config.TorchDevice, which cannot be imported here without torch."""
+
+    AUTO = "auto"
+    CPU = "cpu"
+    CUDA = "cuda"
+
+
+class TrainPrecision(str, Enum):
+    """Mirrors mvoformer.models.training.config.Precision (same reason)."""
+
+    AUTO = "auto"
+    FP32 = "fp32"
+    BF16 = "bf16"
+    FP16 = "fp16"
+
+
+@app.command(cls=Command, name="mvo-train")
 @one_line_errors
 def train_command(
     config: Optional[Path] = typer.Option(None, "--config", "-c", help="Training recipe: a .toml / .json file or a "
@@ -47,19 +65,22 @@ def train_command(
                                                 "run keeps its recipe's budget unless given)."),
     threads: Optional[int] = typer.Option(None, "--threads", help="torch threads (0: torch's default)."),
     workers: Optional[int] = typer.Option(None, "--workers", help="DataLoader worker processes."),
-    device: Optional[str] = typer.Option(None, "--device", help="auto, cpu or cuda."),
-    precision: Optional[str] = typer.Option(None, "--precision", help="auto, fp32, bf16 or fp16."),
+    device: Optional[TrainDevice] = typer.Option(None, "--device", help="torch device (auto: cuda if present)."),
+    precision: Optional[TrainPrecision] = typer.Option(None, "--precision", help="auto: bf16 autocast where the "
+                                                       "device has it, else fp32; fp16 is CUDA only."),
     overrides: Optional[List[str]] = typer.Option(None, "--set", help="KEY=VALUE with a dotted key and a TOML value "
                                                   "(optimizer.lr=1e-4, input_size=[240,320]). Repeatable."),
     dry_run: bool = typer.Option(False, "--dry-run", help="Check the recipe and every sequence, then exit."),
+    version: bool = VERSION_OPTION,
 ) -> None:
     """Train until the last epoch or the time budget; checkpoints and log.jsonl go to the output folder."""
     # Before torch loads OpenMP: idle threads sleep instead of spinning. On a CPU shared with other work a
     # spinning 2-thread torch ran 4-25x slower per step than a sleeping one (measured on 2 cores); set
     # OMP_WAIT_POLICY=ACTIVE to get the spinning back on a machine of your own.
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
-    from mvoformer.models.training.config import (apply_overrides, parse_value, read_config_file,
-                                                  train_config_from_dict)
+    with torch_extra("mvo-train"):
+        from mvoformer.models.training.config import (apply_overrides, parse_value, read_config_file,
+                                                      train_config_from_dict)
 
     if config is None and resume is None:
         raise ValueError("give --config RECIPE (or --resume CHECKPOINT to continue a run)")
@@ -76,7 +97,7 @@ def train_command(
             raise ValueError(f"--set takes KEY=VALUE (e.g. optimizer.lr=1e-4), got '{item}'")
         settings[key.strip()] = parse_value(value.strip())
     flags = dict(epochs=epochs, batch_size=batch_size, seed=seed, max_minutes=max_minutes, threads=threads,
-                 workers=workers, device=device, precision=precision)
+                 workers=workers, device=device and device.value, precision=precision and precision.value)
     settings.update({FLAG_KEYS[k]: v for k, v in flags.items() if v is not None})
     if data:
         settings["data.datasets"] = [{"path": str(p)} for p in data]
@@ -105,7 +126,7 @@ def _dry_run(cfg) -> None:
 
 
 def main() -> None:
-    app()
+    run_app(app)
 
 
 if __name__ == "__main__":

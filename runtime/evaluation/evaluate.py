@@ -4,9 +4,10 @@ Steps: bring the estimate to the ground truth's convention (camera <-> NED) wher
 associate (nearest timestamp within ``t_max_diff``, evo's algorithm, or by index); optionally rescale
 every estimated motion to the GT motion norm (TartanVO protocol); align (Umeyama Sim(3) by default,
 SE(3) or none); then ATE (APE translation part), per-frame rotation error, RPE (translation and
-rotation, pairs picked on the aligned estimate as evo does) and KITTI t_rel / r_rel where the GT path
-is at least 100 m long. The RPE is computed on the aligned estimate, so it equals ``evo_rpe`` called
-with the same alignment flags (``--align none`` for plain ``evo_rpe``).
+rotation, pairs picked on the estimate as evo does) and KITTI t_rel / r_rel where the GT path is at least
+100 m long. The RPE is computed on the estimate as it is, as plain ``evo_rpe`` does (the defaults of
+``evo_ape -as`` and ``evo_rpe`` are the defaults here); with ``rpe_aligned`` on the aligned estimate,
+as ``evo_rpe`` with the alignment's flags (``-as`` for Sim(3)).
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ class EvaluationConfig:
     delta: float = 1.0  # RPE pair distance
     delta_unit: DeltaUnit = DeltaUnit.FRAMES
     tartanvo_scale: bool = False  # rescale each estimated motion to the GT motion norm
+    rpe_aligned: bool = False  # RPE on the aligned estimate (evo_rpe -a / -as) rather than as it is
     kitti_lengths: tuple[float, ...] = KITTI_LENGTHS
     kitti_step: int = KITTI_STEP
 
@@ -107,6 +109,7 @@ class Comparison:
             out["rpe"] = {
                 "delta": c.delta,
                 "delta_unit": c.delta_unit.value,
+                "aligned": c.rpe_aligned,
                 "pairs": int(len(self.rpe_pairs)),
                 "trans": error_statistics(self.rpe_trans),
                 "rot_deg": error_statistics(self.rpe_rot_deg),
@@ -159,16 +162,17 @@ def compare(est: Trajectory, gt: Trajectory, config: EvaluationConfig | None = N
     sim = align(est_poses[:, :3, 3], gt_m.positions, config.align)
     aligned = sim.apply_poses(est_poses)
 
+    relative = aligned if config.rpe_aligned else est_poses
     if config.delta_unit is DeltaUnit.FRAMES:
-        pairs = metrics.pairs_by_frames(len(aligned), int(config.delta))
+        pairs = metrics.pairs_by_frames(len(relative), int(config.delta))
     else:
-        pairs = metrics.pairs_by_path(aligned[:, :3, 3], float(config.delta))
+        pairs = metrics.pairs_by_path(relative[:, :3, 3], float(config.delta))
     if len(pairs):
-        rpe_t, rpe_r = metrics.relative_errors(aligned, gt_m.poses, pairs)
+        rpe_t, rpe_r = metrics.relative_errors(relative, gt_m.poses, pairs)
     else:
         rpe_t = rpe_r = np.zeros(0)
         warnings.append(f"no RPE pairs {config.delta:g} {config.delta_unit.value} apart "
-                        f"(estimate path {_path_length(aligned[:, :3, 3]):.3f} m, {len(aligned)} poses)")
+                        f"(estimate path {_path_length(relative[:, :3, 3]):.3f} m, {len(relative)} poses)")
     return Comparison(
         config=config, association=assoc, est_poses=len(est), gt_poses=len(gt), gt=gt_m, est=est_m,
         est_aligned=est_m.with_poses(aligned), alignment=sim,
@@ -182,8 +186,8 @@ def compare(est: Trajectory, gt: Trajectory, config: EvaluationConfig | None = N
 
 def evaluate(est: Trajectory, gt: Trajectory, *, align: str = "sim3", t_max_diff: float = 0.01,
              t_offset: float = 0.0, delta: float = 1.0, delta_unit: str = "frames",
-             tartanvo_scale: bool = False, per_frame: bool = False) -> dict:
+             tartanvo_scale: bool = False, rpe_aligned: bool = False, per_frame: bool = False) -> dict:
     """Evaluate and return the JSON-ready summary (see `Comparison.summary`)."""
     config = EvaluationConfig(align=align, t_max_diff=t_max_diff, t_offset=t_offset, delta=delta,
-                              delta_unit=delta_unit, tartanvo_scale=tartanvo_scale)
+                              delta_unit=delta_unit, tartanvo_scale=tartanvo_scale, rpe_aligned=rpe_aligned)
     return compare(est, gt, config).summary(per_frame=per_frame)

@@ -31,7 +31,8 @@ def format_table(summary: dict, est_name: str = "estimate", gt_name: str = "grou
     if s["rpe"] is not None:
         r = s["rpe"]
         lines += [_row("RPE trans (m)", r["trans"]), _row("RPE rot (deg)", r["rot_deg"]),
-                  f"RPE pairs:     {r['pairs']} (delta {r['delta']:g} {r['delta_unit']})"]
+                  f"RPE pairs:     {r['pairs']} (delta {r['delta']:g} {r['delta_unit']}, "
+                  f"{'on the aligned estimate' if r['aligned'] else 'unaligned, as evo_rpe'})"]
     if s["kitti"] is not None:
         k = s["kitti"]
         lines.append(f"KITTI:         t_rel {k['t_rel_percent']:.4f} %, r_rel {k['r_rel_deg_per_100m']:.4f} deg/100 m "

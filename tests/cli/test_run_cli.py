@@ -181,7 +181,7 @@ def test_evaluation_equals_mvo_eval_and_plot(clip, model, tmp_path, mvo_run, run
     out, png = tmp_path / "t.txt", tmp_path / "p.png"
     result = ok(mvo_run(video, "--intrinsics", k, "--model", model, "-o", out, "--gt", gt, "--plot", png))
     row = next(line for line in result.stdout.splitlines() if line.startswith("ATE (m)"))
-    reference = ok(runner.invoke(eval_app, [str(out), str(gt)]))
+    reference = ok(runner.invoke(eval_app, [str(gt), str(out)]))
     assert row == next(line for line in reference.stdout.splitlines() if line.startswith("ATE (m)"))
     assert f"{FRAMES} poses matched to {gt}" in result.stdout and f"plot:          {png}" in result.stdout
     image = cv2.imread(str(png))

@@ -100,7 +100,13 @@ def test_sim3_transformed_gt_has_zero_error_and_inverse_scale():
     assert c.alignment.scale == pytest.approx(4.0, rel=1e-12)
     np.testing.assert_allclose(c.alignment.rotation, sim.rotation.T, atol=1e-12)
     s = c.summary()
-    assert s["ate"]["max"] < 1e-9 and s["rotation_deg"]["max"] < 1e-5 and s["rpe"]["trans"]["max"] < 1e-9
+    assert s["ate"]["max"] < 1e-9 and s["rotation_deg"]["max"] < 1e-5
+    # RPE as evo_rpe computes it: on the estimate as it is, whose steps are a quarter of the truth's
+    steps = np.linalg.norm(np.diff(gt_poses[:, :3, 3], axis=0), axis=1)
+    np.testing.assert_allclose(c.rpe_trans, 0.75 * steps, rtol=1e-9)
+    assert not s["rpe"]["aligned"] and s["rpe"]["rot_deg"]["max"] < 1e-5
+    aligned = evaluate(est, gt, rpe_aligned=True)  # evo_rpe -as
+    assert aligned["rpe"]["aligned"] and aligned["rpe"]["trans"]["max"] < 1e-9
     se3 = evaluate(est, gt, align="se3")
     assert se3["ate"]["rmse"] > 1.0  # a rigid alignment cannot undo the scale
 

@@ -60,7 +60,10 @@ def test_bad_recipes(recipe, tmp_path, fails):
     fails(["--config", bad], "unknown key 'optimizer.momentum'")
     fails(["--config", path, "--set", "epochs"], "--set takes KEY=VALUE")
     fails(["--config", path, "--set", "batch_size=many"], "batch_size must be an integer")
-    fails(["--config", path, "--precision", "fp8"], "run.precision must be one of")
+    fails(["--config", path, "--precision", "fp8"], "Invalid value for '--precision': 'fp8' is not one of 'auto', "
+          "'fp32', 'bf16', 'fp16'. (mvo-train -h lists the options)")
+    fails(["--config", path, "--set", "run.precision='fp8'"], "run.precision must be one of")
+    fails(["--config", path, "--threads", "100000"], "run.threads 100000 is far beyond this machine's")
 
 
 def test_bad_datasets_fail_before_training(recipe, tmp_path, fails):

@@ -67,6 +67,8 @@ def export(
     # Cheap checks first: loading full-size checkpoints takes seconds.
     check_size(height, width)
     check_output_dir(out, force)
+    _check_sources_stay(out, {"the --mvoformer file": mvoformer, "the --sea-raft file": sea_raft,
+                              "the --dinov3 file": dinov3})
     models = load_sources(mvoformer, sea_raft, dinov3, None if sea_raft_variant is None else sea_raft_variant.value,
                           flow_source, configuration, None if dis_preset is None else dis_preset.value)
     for note in models.notes:
@@ -78,6 +80,19 @@ def export(
     except ParityError as error:  # not bad input, but a model the runtime would compute differently
         fail(str(error), code=1)
     typer.echo(f"manifest:      {report.manifest}")
+
+
+def _check_sources_stay(out: Path, sources: dict[str, Optional[Path]]) -> None:
+    """--force replaces the manifest and graph files of --out: none of them may be a checkpoint the export reads."""
+    from mvoformer.runtime.contract import GRAPH_FILES, MANIFEST_NAME
+    from mvoformer.runtime.errors import InputError
+    from mvoformer.runtime.output_paths import ReadFiles
+
+    read = ReadFiles({what: [path] for what, path in sources.items() if path is not None})
+    for name in (MANIFEST_NAME, *GRAPH_FILES.values()):
+        what = read.find(out / name)
+        if what is not None:
+            raise InputError(f"--out {out}: exporting replaces its {name}, which is {what}")
 
 
 def _print_graph(report) -> None:

@@ -27,6 +27,7 @@ from mvoformer.runtime.contract import GRAPH_FILES, MANIFEST_NAME, Graph
 from mvoformer.runtime.providers import Device, create_session
 
 MIN_SIDE = 128
+MAX_SIDE = 4096  # 4K frames; beyond, the flow graph's correlation volume alone outgrows any machine's memory
 MULTIPLE = 8  # the flow features are at 1/8: the contract's (H/8, W/8) must be whole
 
 
@@ -57,9 +58,9 @@ class ExportReport:
 
 def check_size(height: int, width: int) -> None:
     for name, side in (("height", height), ("width", width)):
-        if side < MIN_SIDE or side % MULTIPLE:
+        if not MIN_SIDE <= side <= MAX_SIDE or side % MULTIPLE:
             raise ExportError(f"--{name} {side}: the input size must be a multiple of {MULTIPLE}, "
-                              f"at least {MIN_SIDE}")
+                              f"from {MIN_SIDE} to {MAX_SIDE}")
 
 
 def check_output_dir(out: Path, force: bool) -> None:

@@ -34,6 +34,7 @@ class DecoderSource:
     flow_source: FlowSource | None  # what the checkpoint says it was trained on, if it says
     dis: DISParams | None
     file: CheckpointFile
+    note: str | None = None  # what the user should know about how the file was read
 
 
 def _own_names(state: Mapping[str, object]) -> bool:
@@ -50,27 +51,29 @@ def _load_network(config: MVOFormerConfig, state: Mapping[str, Tensor], label: s
     return network.eval()
 
 
-def _detect_configuration(obj: Mapping, dinov3_given: bool, label: str) -> Configuration | None:
+def _detect_configuration(obj: Mapping, dinov3_given: bool, label: str) -> tuple[Configuration | None, str | None]:
     """The configuration of an official file by the one rule (``detect_configuration``: full with DINOv3
-    weights inside or --dinov3 given); None for what is no MVOFormer state dict (the loader says what it is).
+    weights inside or --dinov3 given, else flow-only), and a note for the user where the file alone could be
+    either; (None, None) for what is no MVOFormer state dict (the loader says what it is).
 
     Without DINOv3 weights inside, the motion-semantic block settles what the rule cannot: absent, the file
-    cannot be full (--dinov3 is refused); present, it may be either (a stage-1 file carries the block too),
-    so without --dinov3 the user is asked rather than the file guessed flow-only."""
+    cannot be full (--dinov3 is refused); present, it may be either (the official builder registers the
+    block in stage 1 too, so ``stage_1_model.pth`` holds it): flow-only, as the file says nothing more,
+    with a note that --dinov3 makes it the full model."""
     inner = obj.get(fmt.STATE_KEY, obj)
     state = strip_module_prefix(inner) if isinstance(inner, Mapping) else {}
     if state.get("query_embed.weight") is None:
-        return None
+        return None, None
+    note = None
     if not holds_dinov3(state):
         block = holds_semantic_block(state)
         if dinov3_given and not block:
             raise SourceError(f"{label}: a flow-only MVOFormer checkpoint (no motion-semantic block): "
                               "--dinov3 is not used with it")
         if block and not dinov3_given:
-            raise SourceError(f"{label}: an MVOFormer checkpoint with the motion-semantic block but without "
-                              "DINOv3 weights: pass --dinov3 DINOV3.pth for the full model, or --configuration "
-                              "flow_only for a stage-1 file (the official builder registers the block in both)")
-    return detect_configuration(state, dinov3_given)
+            note = (f"{label} holds the motion-semantic block but no DINOv3 weights (as the official stage-1 "
+                    "file does): exporting the flow-only configuration; pass --dinov3 DINOV3.pth for the full model")
+    return detect_configuration(state, dinov3_given), note
 
 
 def load_decoder(path: str | Path, configuration: Configuration | str | None = None,
@@ -78,8 +81,8 @@ def load_decoder(path: str | Path, configuration: Configuration | str | None = N
     """The pose network of an MVOFormer checkpoint (official or this project's), and its DINOv3 weights if any.
 
     configuration: None detects it (full with DINOv3 weights inside or ``dinov3_given``, or by a training
-    config's ``semantic``; an official file holding the motion-semantic block but no DINOv3 weights is
-    refused without ``dinov3_given``: pass --dinov3, or --configuration flow_only for a stage-1 file).
+    config's ``semantic``; an official file holding the motion-semantic block but no DINOv3 weights is read
+    flow-only without ``dinov3_given``, saying so in ``note``).
     """
     obj, file = read_checkpoint(path, "--mvoformer")
     label = f"--mvoformer {file.path}"
@@ -91,15 +94,16 @@ def load_decoder(path: str | Path, configuration: Configuration | str | None = N
         raise SourceError(f"{label}: not an MVOFormer checkpoint: it holds a {type(obj).__name__}")
     if fmt.STATE_KEY not in obj and isinstance(obj.get(fmt.STATE_DICT_KEY), Mapping):
         obj = obj[fmt.STATE_DICT_KEY]  # a {'state_dict': ...} wrapper: judge what it wraps
+    note = None
     if asked is None:
-        asked = _detect_configuration(obj, dinov3_given, label)
+        asked, note = _detect_configuration(obj, dinov3_given, label)
     try:
         ck = load_mvoformer_state(obj, asked)
     except MVOCheckpointError as error:
         raise SourceError(f"{label}: {str(error).removeprefix('<state dict>: ')}") from None
     network = PoseNetwork(ck.config, Sampler.GATHER)
     network.load_state_dict(ck.network_state, strict=True)
-    return DecoderSource(ck.configuration, network.eval(), ck.dinov3_state, None, None, None, file)
+    return DecoderSource(ck.configuration, network.eval(), ck.dinov3_state, None, None, None, file, note)
 
 
 def _load_training_checkpoint(obj: Mapping, config: MVOFormerConfig, asked: Configuration | None,

@@ -99,7 +99,7 @@ def load_sources(mvoformer: str | Path, sea_raft: str | Path | None = None, dino
                  configuration: Configuration | str | None = None, dis_preset: str | None = None) -> ExportModels:
     """Read and check every checkpoint of an export; see the module docstring for what each accepts."""
     decoder = load_decoder(mvoformer, configuration, dinov3_given=dinov3 is not None)
-    notes: list[str] = []
+    notes: list[str] = [decoder.note] if decoder.note else []
     flow = _flow_source(flow_source, sea_raft, decoder, sea_raft_variant)
     if decoder.flow_source is not None and decoder.flow_source is not flow:
         notes.append(f"the checkpoint says it was trained on {decoder.flow_source.value} flow; "

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -52,7 +53,7 @@ def load_weights_file(path: str | os.PathLike) -> object:
     """
     path = Path(path)
     if not path.is_file():
-        raise WeightsFileError(path, "no such file")
+        raise WeightsFileError(path, "not a file" if path.exists() else "no such file")
     if path.suffix == ".safetensors":
         try:
             return safetensors.torch.load_file(path, device="cpu")
@@ -60,7 +61,9 @@ def load_weights_file(path: str | os.PathLike) -> object:
             raise WeightsFileError(path, f"not a readable checkpoint (not valid safetensors: {_first_line(error)})"
                                    ) from None
     try:
-        with torch.serialization.safe_globals(_numpy_scalar_globals()):
+        with torch.serialization.safe_globals(_numpy_scalar_globals()), warnings.catch_warnings():
+            # torch warns in a paragraph about pickle protocols it may not read; the refusal, if any, says it
+            warnings.filterwarnings("ignore", message="Detected pickle protocol", category=UserWarning)
             return torch.load(path, map_location="cpu", weights_only=True)
     except Exception as error:  # pickle, zip and weights_only refusals alike: the file is not ours to read
         raise WeightsFileError(path, f"not a readable checkpoint ({_first_line(error)})") from None

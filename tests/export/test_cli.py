@@ -15,12 +15,14 @@ import torch
 from mvoformer.cli.export import DISPreset, SeaRAFTVariant, app
 from mvoformer.export.registry import example_intrinsics, textured_frames
 from mvoformer.models.dinov3 import VITS16PLUS, random_state_dict
+from mvoformer.models.mvoformer import MVOFormerConfig, random_official_state
 from mvoformer.models.sea_raft import SeaRAFTConfig, Variant, random_official_state_dict
 from mvoformer.runtime.contract import MANIFEST_NAME, Configuration, FlowSource
 from mvoformer.runtime.dis_flow import PRESETS
 from mvoformer.runtime.model_dir import load_model_dir, sha256_file
 from mvoformer.runtime.odometry import Odometry
 
+from tests.support import readme
 from tests.support.tiny_models import TINY_SIZE, tiny_model_dir, write_tiny_checkpoints
 
 SIZE = ["--height", str(TINY_SIZE[0]), "--width", str(TINY_SIZE[1])]
@@ -123,3 +125,43 @@ main()
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
     assert out.returncode == 0, out.stderr
     assert "--mvoformer" in out.stdout and "--sea-raft-variant" in out.stdout
+
+
+def stage_1_files(folder, config):
+    """``stage_1_model.pth`` as the official builder saves stage 1 (the motion-semantic block, no DINOv3
+    weights) and Sea-RAFT M weights, under the README's names."""
+    torch.save({"model_state": random_official_state(config, seed=0)}, folder / "stage_1_model.pth")
+    torch.save(random_official_state_dict(SeaRAFTConfig.for_variant("M"), seed=2),
+               folder / "Tartan-C-T-TSKH-kitti432x960-M.pth")
+
+
+def readme_stage_1_command():
+    return next(argv for argv in readme.commands("mvo-export") if "stage_1_model.pth" in argv)
+
+
+def test_the_readme_stage_1_command_reads_an_official_stage_1_file_as_flow_only(tmp_path, monkeypatch):
+    from mvoformer.export.sources import load_sources
+
+    stage_1_files(tmp_path, MVOFormerConfig.tiny())
+    monkeypatch.chdir(tmp_path)
+    argv = readme_stage_1_command()
+    options = dict(zip(argv[1::2], argv[2::2]))
+    models = load_sources(options["--mvoformer"], options["--sea-raft"], sea_raft_variant=options["--sea-raft-variant"])
+    assert models.configuration is Configuration.FLOW_ONLY and models.dino is None
+    assert models.sea_raft_variant == "L" and models.sea_raft.config.iterations == 12
+    assert models.notes == ["--mvoformer stage_1_model.pth holds the motion-semantic block but no DINOv3 weights (as "
+                            "the official stage-1 file does): exporting the flow-only configuration; pass --dinov3 "
+                            "DINOV3.pth for the full model"]
+
+
+@pytest.mark.slow
+def test_the_readme_stage_1_command_runs_as_written(tmp_path, run, monkeypatch):
+    """The whole export at the official widths and 480x640 (minutes): a model directory mvo-run loads."""
+    stage_1_files(tmp_path, MVOFormerConfig.full())
+    monkeypatch.chdir(tmp_path)
+    argv = readme_stage_1_command()
+    result = run(*argv[1:])
+    assert result.exit_code == 0, result.output + str(result.exception)
+    assert "exporting the flow-only configuration" in result.stderr
+    spec = load_model_dir(tmp_path / "stage1_L")
+    assert spec.configuration is Configuration.FLOW_ONLY and spec.manifest["sea_raft"]["iterations"] == 12

@@ -108,10 +108,11 @@ def test_install_replaces_the_model_files_and_keeps_the_others(tmp_path):
                                                                "notes.txt": "old"}
 
 
-@pytest.mark.parametrize("height, width", [(480, 644), (120, 160), (100, 640)])
-def test_sizes_must_be_multiples_of_8_and_not_tiny(height, width):
-    with pytest.raises(ExportError, match="must be a multiple of 8, at least 128"):
+@pytest.mark.parametrize("height, width", [(480, 644), (120, 160), (100, 640), (480, 100000), (4104, 640)])
+def test_sizes_must_be_multiples_of_8_and_neither_tiny_nor_absurd(height, width):
+    with pytest.raises(ExportError, match="must be a multiple of 8, from 128 to 4096"):
         check_size(height, width)
+    check_size(4096, 128)  # the bounds themselves are fine
 
 
 def test_parity_is_relative_to_the_output_scale():

@@ -134,11 +134,21 @@ def test_an_mvoformer_file_given_as_sea_raft_is_named(tmp_path):
         load_flow_model(ck.mvoformer)
 
 
-def test_a_full_checkpoint_without_dinov3_needs_the_dinov3_option(tmp_path):
-    official = tmp_path / "MVOFormer_nodino.pth"
+def test_an_official_file_with_the_semantic_block_and_no_dinov3_exports_flow_only(tmp_path):
+    """The official builder registers the motion-semantic block in stage 1 too: such a file, without DINOv3
+    weights, is the flow-only model unless --dinov3 makes it the full one."""
+    official = tmp_path / "stage_1_model.pth"
     torch.save({"model_state": random_official_state(MVOFormerConfig.tiny())}, official)
-    with pytest.raises(SourceError, match=r"motion-semantic block but without DINOv3 weights: pass --dinov3"):
-        load_sources(official, flow_source="dis")
+    models = load_sources(official, flow_source="dis")
+    assert models.configuration is Configuration.FLOW_ONLY and models.dino is None
+    assert models.notes == [f"--mvoformer {official} holds the motion-semantic block but no DINOv3 weights (as "
+                            "the official stage-1 file does): exporting the flow-only configuration; pass --dinov3 "
+                            "DINOV3.pth for the full model"]
+    decoder = load_decoder(official, dinov3_given=True)
+    assert decoder.configuration is Configuration.FULL and decoder.note is None
+
+
+def test_a_full_training_checkpoint_without_dinov3_needs_the_dinov3_option(tmp_path):
     ck = write_tiny_checkpoints(tmp_path / "t", Configuration.FULL, FlowSource.SEA_RAFT, dino_inside=False)
     with pytest.raises(SourceError, match="a full MVOFormer checkpoint without DINOv3 weights: pass --dinov3"):
         load_sources(ck.mvoformer, ck.sea_raft)

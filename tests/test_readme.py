@@ -1,20 +1,25 @@
-"""Every ```python block of README.md runs as written.
+"""Every code block of README.md works as written: each ```python block runs, and each mvo-* command of the
+```bash blocks parses with the command's own options and choices (running them needs the official files or
+minutes; the headline command on the sample runs in tests/cli/test_sample_clip.py).
 
-Each block runs in a folder of its own that holds what it names: the repository's ``benchmarks/`` (the
+Each python block runs in a folder of its own that holds what it names: the repository's ``benchmarks/`` (the
 bundled sample clip) and, for the block that loads the official checkpoints, random-weight files in the
 official layouts and under the official names (the released files cannot be downloaded here).
 """
 
 from __future__ import annotations
 
-import re
 import runpy
 from pathlib import Path
 
 import pytest
+import typer
+
+from tests.support import readme
 
 ROOT = Path(__file__).resolve().parents[1]
-BLOCKS = re.findall(r"```python\n(.*?)```", (ROOT / "README.md").read_text(), flags=re.S)
+BLOCKS = readme.blocks("python")
+PROGRAMS = ("mvo-run", "mvo-eval", "mvo-export", "mvo-train")
 OFFICIAL_FILES = ("MVOFormer.pth", "Tartan-C-T-TSKH-kitti432x960-S.pth")
 
 
@@ -47,3 +52,18 @@ def test_readme_python_block_runs(index, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     runpy.run_path(str(script), run_name="__main__")
     capsys.readouterr()  # what the block prints is the reader's, not the test's
+
+
+def test_readme_shows_every_command():
+    assert {argv[0] for argv in readme.commands()} >= set(PROGRAMS)
+
+
+@pytest.mark.parametrize("argv", [a for a in readme.commands() if a[0] in PROGRAMS], ids=" ".join)
+def test_readme_command_parses(argv):
+    """Options, choices and argument order as the command takes them; nothing runs (no callback)."""
+    import importlib
+
+    module = importlib.import_module(f"mvoformer.cli.{argv[0].removeprefix('mvo-')}")
+    command = typer.main.get_command(module.app)
+    with command.make_context(argv[0], argv[1:]):
+        pass

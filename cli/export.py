@@ -18,12 +18,12 @@ from typing import Optional
 
 import typer
 
+from mvoformer.cli.common import VERSION_OPTION, Command, command_app, run_app, torch_extra
 from mvoformer.runtime.contract import Configuration, FlowSource
 from mvoformer.runtime.dis_flow import DISPreset
 from mvoformer.runtime.errors import fail, one_line_errors
 
-app = typer.Typer(add_completion=False, pretty_exceptions_show_locals=False,
-                  help="Export MVOFormer checkpoints to an ONNX model directory for mvo-run.")
+app = command_app("Export MVOFormer checkpoints to an ONNX model directory for mvo-run.")
 
 
 class SeaRAFTVariant(str, Enum):
@@ -34,7 +34,7 @@ class SeaRAFTVariant(str, Enum):
     L = "L"
 
 
-@app.command()
+@app.command(cls=Command, name="mvo-export")
 @one_line_errors
 def export(
     mvoformer: Path = typer.Option(..., "--mvoformer", help="MVOFormer.pth, stage_1_model.pth or a checkpoint "
@@ -57,14 +57,18 @@ def export(
         None, "--dis-preset", help="DIS preset for --flow-source dis (default: the checkpoint's, else medium)."),
     force: bool = typer.Option(False, "--force", help="Export into a non-empty --out (its model files are replaced)."),
     verify: bool = typer.Option(True, "--verify/--no-verify", help="Compare each graph in ONNX Runtime with torch."),
+    version: bool = VERSION_OPTION,
 ) -> None:
     """Export the flow_features, flow, dino and decoder graphs the configuration needs, and manifest.json."""
-    from mvoformer.export.exporter import ParityError, check_output_dir, check_size, export_model_dir
-    from mvoformer.export.sources import load_sources
+    with torch_extra("mvo-export"):
+        from mvoformer.export.exporter import ParityError, check_output_dir, check_size, export_model_dir
+        from mvoformer.export.sources import load_sources
 
     # Cheap checks first: loading full-size checkpoints takes seconds.
     check_size(height, width)
     check_output_dir(out, force)
+    _check_sources_stay(out, {"the --mvoformer file": mvoformer, "the --sea-raft file": sea_raft,
+                              "the --dinov3 file": dinov3})
     models = load_sources(mvoformer, sea_raft, dinov3, None if sea_raft_variant is None else sea_raft_variant.value,
                           flow_source, configuration, None if dis_preset is None else dis_preset.value)
     for note in models.notes:
@@ -78,13 +82,26 @@ def export(
     typer.echo(f"manifest:      {report.manifest}")
 
 
+def _check_sources_stay(out: Path, sources: dict[str, Optional[Path]]) -> None:
+    """--force replaces the manifest and graph files of --out: none of them may be a checkpoint the export reads."""
+    from mvoformer.runtime.contract import GRAPH_FILES, MANIFEST_NAME
+    from mvoformer.runtime.errors import InputError
+    from mvoformer.runtime.output_paths import ReadFiles
+
+    read = ReadFiles({what: [path] for what, path in sources.items() if path is not None})
+    for name in (MANIFEST_NAME, *GRAPH_FILES.values()):
+        what = read.find(out / name)
+        if what is not None:
+            raise InputError(f"--out {out}: exporting replaces its {name}, which is {what}")
+
+
 def _print_graph(report) -> None:
     checks = "; ".join(f"{name} {p.describe()}" for name, p in report.parity.items()) or "not verified"
     typer.echo(f"  {report.path.name:<20} {report.bytes / 1e6:8.2f} MB  {report.seconds:6.1f} s  {checks}")
 
 
 def main() -> None:
-    app()
+    run_app(app)
 
 
 if __name__ == "__main__":

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from mvoformer.runtime.errors import InputError
 from mvoformer.runtime.run.options import RunOptions
-from mvoformer.runtime.run.outputs import check_writable
+from mvoformer.runtime.output_paths import check_writable
 
 TRAJECTORY, MOTIONS, PLOT, SUMMARY = "trajectory.txt", "motions.txt", "plot.png", "summary.json"
 REPORT = "report.json"

@@ -22,13 +22,13 @@ def test_three_sequences_one_broken_then_rerun_without_ray(monkeypatch, runner, 
     # The summary's evaluation is mvo-eval's on the same files, and the report's row takes its figures.
     from mvoformer.cli.eval import app
 
-    evaluated = runner.invoke(app, [str(out / "a" / "trajectory.txt"), str(SAMPLE / "groundtruth_tum.txt"),
-                                    "--json", str(tmp_path / "eval.json")])
+    evaluated = runner.invoke(app, [str(SAMPLE / "groundtruth_tum.txt"), str(out / "a" / "trajectory.txt"),
+                                    "--json", str(tmp_path / "eval.json")])  # REF EST, evo's order
     assert evaluated.exit_code == 0, evaluated.stderr
     expected = json.loads((tmp_path / "eval.json").read_text())
     summary = json.loads((out / "a" / "summary.json").read_text())
     assert summary["evaluation"] == {k: v for k, v in expected.items() if k not in ("per_frame", "est_file",
-                                                                                       "gt_file")}
+                                                                                       "gt_file", "ref_file")}
     row = next(s for s in report["sequences"] if s["name"] == "a")
     assert (row["ate_rmse"], row["rpe_rot_rmse"]) == (expected["ate"]["rmse"], expected["rpe"]["rot_deg"]["rmse"])
 

@@ -65,7 +65,8 @@ def one_round(frames: list[np.ndarray], intrinsics: tuple[float, ...], backend: 
 
 
 def measure(rounds: int = 4, passes: int = 3, threads: int = 2) -> dict:
-    """ABBA rounds of both back ends over one stream -> medians over rounds, per side."""
+    """ABBA rounds of both back ends over one stream -> medians over rounds, per side, and per round the
+    back end's added ms per frame and ratio against the ``none`` run beside it (its own load)."""
     frames, intrinsics = sample_stream(passes)
     sides: dict[str, list[dict]] = {"none": [], "ba": []}
     order = []
@@ -76,12 +77,25 @@ def measure(rounds: int = 4, passes: int = 3, threads: int = 2) -> dict:
     median = {b: {k: float(np.median([x[k] for x in runs])) for k in runs[0] if isinstance(runs[0][k], float)}
               for b, runs in sides.items()}
     ba, none = median["ba"], median["none"]
+    added = [b["ms_per_frame"] - n["ms_per_frame"] for b, n in zip(sides["ba"], sides["none"])]
+    fps = [1e3 / b["ms_per_frame"] for b in sides["ba"]]
     return {"stream": f"benchmarks/sample/clip.mp4 x {passes} (forwards and backwards), {len(frames)} frames, "
                       "320x240 -> the default model's 240x320", "rounds": rounds, "order": order,
             "threads": threads, "median": median, "runs": sides,
             "added_ms_per_frame": ba["ms_per_frame"] - none["ms_per_frame"],
+            "per_round": {"added_ms_per_frame": added,
+                          "ratio": [b["ms_per_frame"] / n["ms_per_frame"] for b, n in zip(sides["ba"], sides["none"])],
+                          "fps_with_backend": fps},
             "fps_with_backend": 1e3 / ba["ms_per_frame"], "fps_without": 1e3 / none["ms_per_frame"],
-            "targets": {"backend_ms": TARGET_MS, "fps": TARGET_FPS}}
+            "targets": {"backend_ms": TARGET_MS, "fps": TARGET_FPS,
+                        "verdict": verdict(added, fps)}}
+
+
+def verdict(added: list[float], fps: list[float]) -> str:
+    """'met' where every round meets both targets, 'not met' where none does, else 'inconclusive' (the
+    machine's load moved the rounds to both sides: rerun on a quiet machine)."""
+    ok = [a <= TARGET_MS and f >= TARGET_FPS for a, f in zip(added, fps)]
+    return "met" if all(ok) else "not met" if not any(ok) else "inconclusive"
 
 
 def markdown(result: dict) -> str:
@@ -96,8 +110,12 @@ def markdown(result: dict) -> str:
         f"| back end, first / last third of the stream, ms per frame | | {ba['backend_first_third_ms']:.1f} / "
         f"{ba['backend_last_third_ms']:.1f} |",
     ]
+    per_round = ", ".join(f"{a:.1f}" for a in result["per_round"]["added_ms_per_frame"])
+    targets = result["targets"]
     return "\n".join(rows) + (f"\n\nmedians over {result['rounds']} rounds (ABBA) of {result['stream']}; "
-                              f"the back end adds {result['added_ms_per_frame']:.1f} ms per frame end to end.")
+                              f"the back end adds {result['added_ms_per_frame']:.1f} ms per frame end to end "
+                              f"(per round: {per_round}); targets (at most {targets['backend_ms']:g} ms added, "
+                              f"at least {targets['fps']:g} FPS, in every round): {targets['verdict']}.")
 
 
 def main() -> None:

@@ -77,7 +77,8 @@ def test_both_sides_are_timed_and_compared_equal(smoke):
     record = json.loads(smoke[1].read_text())
     ort, tch = record["ort"], record["torch"]
     assert len(ort["per_pair_ms"]) == len(tch["per_pair_ms"]) == PAIRS
-    assert {"preprocess", "flow_features", "flow", "dino", "decoder", "overhead"} == set(ort["stages"])
+    # "backend" is the pass-through stage of --backend none there: timed, so its (tiny) cost is visible too
+    assert {"preprocess", "flow_features", "flow", "dino", "decoder", "backend", "overhead"} == set(ort["stages"])
     assert {"sea_raft", "sea_raft.fnet", "sea_raft.cnet", "sea_raft.corr", "sea_raft.updates", "sea_raft.upsample",
             "dino", "decoder", "decoder.encoder"} <= set(tch["stages"])
     for side in (ort, tch):
@@ -168,3 +169,15 @@ def test_the_back_end_cost_is_measured_on_both_sides():
     assert result["runs"]["ba"][0]["stats"]["keyframes"] > 1 and not result["runs"]["none"][0]["stats"]
     assert result["fps_with_backend"] == pytest.approx(1e3 / ba["ms_per_frame"])
     assert "| back end stage, ms per frame (mean) |" in _fps_backend.markdown(result)
+    per_round = result["per_round"]
+    assert per_round["added_ms_per_frame"] == pytest.approx(
+        [b["ms_per_frame"] - n["ms_per_frame"] for b, n in zip(result["runs"]["ba"], result["runs"]["none"])])
+    assert len(per_round["ratio"]) == 2 and result["targets"]["verdict"] in ("met", "not met", "inconclusive")
+
+
+def test_the_back_end_cost_verdict_needs_every_round():
+    from benchmarks._fps_backend import TARGET_FPS, TARGET_MS, verdict
+
+    assert verdict([TARGET_MS - 1, 3.0], [TARGET_FPS + 1, 30.0]) == "met"
+    assert verdict([TARGET_MS + 1, 3.0], [TARGET_FPS + 1, 30.0]) == "inconclusive"  # one round under load
+    assert verdict([3.0, 4.0], [TARGET_FPS - 1, 10.0]) == "not met"  # cheap, but the model alone is too slow

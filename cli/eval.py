@@ -42,7 +42,9 @@ def evaluate_files(
     delta_unit: DeltaUnit = typer.Option(DeltaUnit.FRAMES, "--delta-unit", help="Unit of --delta."),
     rpe_aligned: bool = typer.Option(False, "--rpe-aligned", help="RPE on the aligned estimate (evo_rpe with "
                                      "--align's flags); default: on the estimate as it is (plain evo_rpe)."),
-    plot: Optional[Path] = typer.Option(None, "--plot", help="Write a top-down PNG of the aligned trajectories."),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="Figure of the comparison: .png, .pdf or .svg (with "
+                                        "matplotlib: the estimate coloured by ATE, the error over time, x/y/z and "
+                                        "roll/pitch/yaw; else a top-down PNG)."),
     json_out: Optional[Path] = typer.Option(None, "--json", help="Write the results (and per-frame errors) as JSON."),
     version: bool = VERSION_OPTION,
 ) -> None:
@@ -66,10 +68,10 @@ def evaluate_files(
         json_out.write_text(json.dumps(record, indent=2) + "\n")
         typer.echo(f"results:       {json_out}")
     if plot is not None:
-        from mvoformer.runtime.evaluation.plot import plot_trajectories
+        from mvoformer.runtime.evaluation.figures import write_plot
 
-        title = f"ATE rmse {summary['ate']['rmse']:.4f} m ({align.value}, {summary['matched']} poses)"
-        plot_trajectories(plot, comparison.gt.positions, [(est.name, comparison.est_aligned.positions)], title=title)
+        title = f"{est.name}: ATE rmse {summary['ate']['rmse']:.4f} m ({align.value}, {summary['matched']} poses)"
+        write_plot(plot, est_traj, comparison, title)
         typer.echo(f"plot:          {plot}")
 
 

@@ -36,7 +36,7 @@ app = command_app("Monocular visual odometry with MVOFormer on onnxruntime: fram
 @one_line_errors
 def run(
     input: str = typer.Argument(..., help="Video file, image folder or glob ('frames/*.png'); a dataset folder "
-                                "with --dataset."),
+                                "with --dataset; a live camera (0, /dev/video0) or stream (rtsp://..., http://...)."),
     intrinsics: Optional[str] = typer.Option(
         None, "--intrinsics", "--calib", help="fx,fy,cx,cy in pixels of the input frames, or a calibration file: "
         "'fx fy cx cy [k1 k2 p1 p2 [k3 [k4 k5 k6]]]' (DPVO, DROID-SLAM) or KITTI's calib.txt (optional with "
@@ -62,8 +62,9 @@ def run(
     motions: Optional[Path] = typer.Option(
         None, "--motions", help="Also write the raw motion of every pair: 'tx ty tz rx ry rz' (NED, after pose_std; "
         "'-': standard output)."),
-    plot: Optional[Path] = typer.Option(None, "--plot", help="Top-down PNG of the trajectory (aligned onto the GT "
-                                        "when there is one)."),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="Figure of the run: .png, .pdf or .svg (with matplotlib: "
+                                        "the trajectory coloured by ATE, the error over time, x/y/z and roll/pitch/yaw; "
+                                        "else a top-down PNG)."),
     device: Device = typer.Option(Device.AUTO, "--device", help="onnxruntime execution provider (falls back to cpu)."),
     threads: Optional[int] = typer.Option(None, "--threads", help="CPU threads per graph (default: onnxruntime's)."),
     gt: Optional[Path] = typer.Option(None, "--gt", help="Ground truth (TUM, KITTI, TartanAir, EuRoC csv; with "
@@ -76,6 +77,15 @@ def run(
     backend: Backend = typer.Option(Backend.BA, "--backend", help="ba: bundle adjustment over flow tracks (one "
                                     "consistent scale, poses final a few keyframes later); none: the network's "
                                     "motions chained as they are (the official path)."),
+    json_out: Optional[Path] = typer.Option(None, "--json", help="The run as JSON: input, model, options, frames, "
+                                            "per-stage ms, FPS, the evaluation with ground truth."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress line and no summary (warnings and errors "
+                               "still go to stderr)."),
+    viz: bool = typer.Option(False, "--viz", help="Watch the run in the Rerun viewer (pip install 'mvoformer[viz]')."),
+    rrd: Optional[Path] = typer.Option(None, "--rrd", help="Save the run as a Rerun recording (.rrd) to open later "
+                                       "(rerun FILE.rrd)."),
+    video_out: Optional[Path] = typer.Option(None, "--video-out", help="A video (.mp4, .avi) of each frame with its "
+                                             "flow beside the path so far."),
     version: bool = VERSION_OPTION,
 ) -> None:
     """Track INPUT and write its trajectory, one pose per line as it is computed (Ctrl-C keeps them all)."""
@@ -86,14 +96,16 @@ def run(
                          distortion=distortion,
                          stride=stride, start=start, max_frames=max_frames, fps=fps, output=output, fmt=fmt,
                          motions=motions, plot=plot, device=device, threads=threads, gt=gt, scale=scale,
-                         t_max_diff=t_max_diff, resize=resize, backend=backend)
+                         t_max_diff=t_max_diff, resize=resize, backend=backend, json=json_out, quiet=quiet,
+                         viz=viz, rrd=rrd, video_out=video_out)
     with warnings_to_stderr() as warnings:
         result = plan(options).execute(warnings)
     to_stdout = STDOUT in (output, motions)
     if to_stdout and isinstance(result.error, BrokenPipeError):  # the reader went away (| head): stop quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # nothing more reaches the closed pipe
         raise typer.Exit(BROKEN_PIPE_EXIT_CODE)
-    typer.echo(result.report, err=to_stdout)  # never mixed into a trajectory on standard output
+    if not quiet:
+        typer.echo(result.report, err=to_stdout)  # never mixed into a trajectory on standard output
     if result.error is not None:
         fail(describe(result.error))
     if result.interrupted:

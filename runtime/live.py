@@ -40,7 +40,8 @@ class LiveSource:
 
     is_video = True
     frame_count = 0  # unknown: a live source has no length
-    start, stride, fps = 0, 1, None
+    start, stride, fps, assumed_fps = 0, 1, None, None
+    clock = "wall clock when each frame was read (live source)"
 
     def __init__(self, source: str, max_frames: int | None = None, frame_timeout: float = 5.0):
         if max_frames is not None and max_frames < 1:

@@ -15,12 +15,11 @@ import os
 from collections.abc import Collection, Iterable, Mapping
 from pathlib import Path
 
-import cv2
-
 from mvoformer.runtime.errors import InputError
+from mvoformer.runtime.evaluation.figures import check_plot_path
 
 STDOUT = Path("-")
-IMAGE_OUTPUTS = ("--plot",)  # outputs that OpenCV encodes: their suffix must name a format it writes
+IMAGE_OUTPUTS = ("--plot",)  # plots: their suffix must name a format this machine writes
 
 
 class ReadFiles:
@@ -107,8 +106,8 @@ def check_outputs(outputs: Mapping[str, Path | None], reads: Mapping[str, Iterab
         source = read.find(path)
         if source is not None:
             raise InputError(f"{what} {path} is {source}: an output never replaces what the command reads")
-        if what in IMAGE_OUTPUTS and not cv2.haveImageWriter(str(path)):
-            raise InputError(f"{what} {path}: OpenCV cannot write this image type (name it .png)")
+        if what in IMAGE_OUTPUTS:
+            check_plot_path(path, what)
         files[what] = path
     for what, path in files.items():
         check_writable(path, what)

@@ -19,6 +19,7 @@ import cv2
 import numpy as np
 
 TRAIL = 2000  # trajectory points logged at most (a long run keeps the most recent)
+JPEG_QUALITY = 85  # frames and flow are logged as JPEG: a tenth of the raw size in a recording
 
 
 class VizError(ValueError):
@@ -81,10 +82,23 @@ class RunView:
         self.stream.log("world/trajectory", rr.LineStrips3D([np.stack(self.positions)], colors=[[30, 110, 220]]))
         if image is not None:
             rgb = np.clip(image.reshape(3, *image.shape[-2:]).transpose(1, 2, 0), 0, 255).astype(np.uint8)
-            self.stream.log("world/camera/image", rr.Image(rgb))
+            self.stream.log("world/camera/image", rr.Image(rgb).compress(jpeg_quality=JPEG_QUALITY))
         if flow is not None:
-            self.stream.log("flow", rr.Image(flow_image(flow)))
+            self.stream.log("flow", rr.Image(flow_image(flow)).compress(jpeg_quality=JPEG_QUALITY))
         self.frames += 1
+
+    def add(self, index: int, pose) -> None:
+        """A final `runtime.odometry.Pose`, with the frame, camera and flow of its record."""
+        record = pose.record
+        flow = record.pair.flow if record.pair is not None else None
+        self.pose(index, pose.timestamp, pose.matrix, record.intrinsics.matrix(), record.image.shape[-2:],
+                  record.image, flow)
+
+    def reference(self, comparison) -> None:
+        """The ground truth of a `runtime.evaluation.Comparison`, brought into the estimate's world (the
+        inverse of the Sim(3) that aligned the estimate onto it)."""
+        a = comparison.alignment
+        self.ground_truth((comparison.gt.positions - a.translation) @ a.rotation / a.scale)
 
     def close(self) -> None:
         self.stream.flush()

@@ -159,7 +159,7 @@ CASES = [
     ("mvo-run", ["{w}/frames", "--intrinsics", K, "-o", "{w}/out"], "is a folder"),
     ("mvo-run", ["{w}/frames", "--intrinsics", K, "-o", "{w}/nowhere/t.txt"], "does not exist"),
     ("mvo-run", ["{w}/frames", "--intrinsics", K, "-o", "{w}/fifo"], "is not a regular file"),
-    ("mvo-run", ["{w}/frames", "--intrinsics", K, "--plot", "{w}/out/p.xyz"], "OpenCV cannot write"),
+    ("mvo-run", ["{w}/frames", "--intrinsics", K, "--plot", "{w}/out/p.xyz"], "name it .png"),
     # mvo-run: model directories
     ("mvo-run", ["{w}/frames", "--intrinsics", K, "--model", "{w}/m_outside"], "file must be a file name inside"),
     ("mvo-run", ["{w}/frames", "--intrinsics", K, "--model", "{w}/m_abs"], "file must be a file name inside"),

@@ -24,7 +24,7 @@ from pathlib import Path
 import cv2
 
 from mvoformer.runtime.batch.layout import MOTIONS, PLOT, TRAJECTORY
-from mvoformer.runtime.batch.record import run_record
+from mvoformer.runtime.run.record import run_record
 from mvoformer.runtime.errors import describe
 from mvoformer.runtime.run.options import RunOptions
 from mvoformer.runtime.run.plan import plan

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mvoformer.runtime.evaluation.metrics import orientation_alignment
 from mvoformer.runtime.evaluation.plot import choose_plane
 from mvoformer.runtime.trajectory import Trajectory
 
@@ -103,7 +104,10 @@ def figure(path: str | Path, est: Trajectory, gt: Trajectory | None = None, ate:
             xyz.plot(t, gt.positions[:, k], "--", color=colour, lw=1, alpha=0.7, label=f"{AXES[k]} reference")
     xyz.set(xlabel=t_label, ylabel=f"position ({units})", title="x, y, z")
     xyz.legend(loc="best", fontsize=8, ncol=2)
-    angles = euler_deg(est.poses[:, :3, :3])
+    rotations = est.poses[:, :3, :3]
+    if gt is not None:  # oriented as the rotation error is: the position alignment leaves a straight path's roll free
+        rotations = orientation_alignment(rotations, gt.poses[:, :3, :3])[None] @ rotations
+    angles = euler_deg(rotations)
     ref_angles = None if gt is None else euler_deg(gt.poses[:, :3, :3])
     if ref_angles is not None:  # both on the same 360-degree branch, so they overlay where they agree
         angles += 360.0 * np.round((ref_angles[0] - angles[0]) / 360.0)
@@ -111,7 +115,8 @@ def figure(path: str | Path, est: Trajectory, gt: Trajectory | None = None, ate:
         rpy.plot(t, angles[:, k], color=colour, lw=1.3, label=name)
         if ref_angles is not None:
             rpy.plot(t, ref_angles[:, k], "--", color=colour, lw=1, alpha=0.7, label=f"{name} reference")
-    rpy.set(xlabel=t_label, ylabel="angle (deg)", title="roll, pitch, yaw (ZYX)")
+    rpy.set(xlabel=t_label, ylabel="angle (deg)",
+            title="roll, pitch, yaw (ZYX)" + (", orientations aligned" if gt is not None else ""))
     rpy.legend(loc="best", fontsize=8, ncol=2)
     for ax in (top, err, xyz, rpy):
         ax.grid(True, alpha=0.3)
@@ -129,3 +134,35 @@ def comparison_figure(path: str | Path, comparison, title: str = "", metric: boo
     return figure(path, comparison.est_aligned, comparison.gt, comparison.ate, stats, title,
                   "m" if metric else "arbitrary units")
 
+
+
+def check_plot_path(path: Path, what: str = "--plot") -> None:
+    """A plot file name this machine can write: .png/.pdf/.svg with matplotlib, else an image type OpenCV
+    encodes (the top-down drawing of `runtime.evaluation.plot`)."""
+    import cv2
+
+    from mvoformer.runtime.errors import InputError
+
+    suffix = Path(path).suffix.lower()
+    if matplotlib_available():
+        if suffix not in SUFFIXES:
+            raise InputError(f"{what} {path}: name it .png, .pdf or .svg")
+    elif suffix in (".pdf", ".svg"):
+        raise InputError(f"{what} {path}: PDF and SVG plots need matplotlib: pip install 'mvoformer[plot]'")
+    elif not cv2.haveImageWriter(str(path)):
+        raise InputError(f"{what} {path}: OpenCV cannot write this image type (name it .png)")
+
+
+def write_plot(path: str | Path, est: Trajectory, comparison=None, title: str = "") -> Path:
+    """The evaluation page (`figure`) where matplotlib is installed, else the top-down OpenCV drawing:
+    the aligned estimate on the reference with a `Comparison`, the estimate alone without."""
+    from mvoformer.runtime.evaluation.plot import plot_trajectories
+
+    if matplotlib_available():
+        if comparison is not None:
+            return comparison_figure(path, comparison, title)
+        return figure(path, est, title=title)
+    if comparison is not None:
+        return plot_trajectories(path, comparison.gt.positions, [("estimate", comparison.est_aligned.positions)],
+                                 title=title)
+    return plot_trajectories(path, None, [("estimate", est.positions)], title=title)

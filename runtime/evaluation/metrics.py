@@ -46,10 +46,16 @@ def rotation_errors_deg(est_poses: np.ndarray, gt_poses: np.ndarray) -> np.ndarr
     is well posed for any path. Q is the identity where the position alignment already fixed them.
     """
     r_est, r_gt = est_poses[:, :3, :3], gt_poses[:, :3, :3]
-    u, _, vt = np.linalg.svd(np.einsum("nij,nkj->ik", r_gt, r_est))
-    q = u @ np.diag([1.0, 1.0, np.linalg.det(u @ vt)]) @ vt
+    q = orientation_alignment(r_est, r_gt)
     rel = np.transpose(r_gt, (0, 2, 1)) @ (q[None] @ r_est)
     return rotation_angles_deg(rel)
+
+
+def orientation_alignment(r_est: np.ndarray, r_gt: np.ndarray) -> np.ndarray:
+    """(3, 3) Q, the rotation that best maps (N, 3, 3) estimated orientations onto the ground truth's
+    (chordal L2: the polar part of sum R_gt R_est^T, a proper rotation)."""
+    u, _, vt = np.linalg.svd(np.einsum("nij,nkj->ik", r_gt, r_est))
+    return u @ np.diag([1.0, 1.0, np.linalg.det(u @ vt)]) @ vt
 
 
 def pairs_by_frames(n: int, delta: int) -> np.ndarray:

@@ -19,6 +19,7 @@ from mvoformer.runtime.calibration import camera_of_folder
 from mvoformer.runtime.camera import Intrinsics, parse_distortion, parse_intrinsics
 from mvoformer.runtime.errors import InputError
 from mvoformer.runtime.frames import FrameSource
+from mvoformer.runtime.live import LiveSource, is_live
 from mvoformer.runtime.limits import check_fps
 from mvoformer.runtime.trajectory import Trajectory, read_trajectory
 
@@ -29,7 +30,7 @@ log = logging.getLogger("mvoformer")
 class RunInput:
     """The resolved input of a run.
 
-    kind: "video", "images" or a dataset kind ("kitti", ...); intrinsics: pixels of the decoded frames,
+    kind: "video", "images", "live" or a dataset kind ("kitti", ...); intrinsics: pixels of the decoded frames,
     checked against the first frame's size by the plan; ground_truth: on the frames' clock; reads: every
     file the run reads, by what it is ("a frame of the input", "the --gt file", ...), for the outputs'
     check (no output may be one of them).
@@ -37,7 +38,7 @@ class RunInput:
 
     source: str
     kind: str
-    frames: FrameSource
+    frames: FrameSource | LiveSource
     intrinsics: Intrinsics
     distortion: tuple[float, ...] | None
     ground_truth: Trajectory | None
@@ -47,7 +48,7 @@ class RunInput:
     @property
     def clock(self) -> str:
         """Where the timestamps come from, for the output header and the summary."""
-        if self.kind in ("video", "images"):
+        if self.kind in ("video", "images", "live"):
             return self.frames.clock
         return f"the {self.kind} dataset's timestamps"
 
@@ -87,11 +88,12 @@ def _enough(frames: FrameSource, source: str) -> FrameSource:
     return frames
 
 
-def _calibration(intrinsics: str | None, distortion: str | None, calib_row: int | None, frames: FrameSource
-                 ) -> tuple[Intrinsics | None, tuple[float, ...] | None]:
+def _calibration(intrinsics: str | None, distortion: str | None, calib_row: int | None,
+                 frames: FrameSource | None) -> tuple[Intrinsics | None, tuple[float, ...] | None]:
     """The intrinsics option (numbers or a calibration file, its KITTI row chosen by ``calib_row`` or the
-    frames' folder) and the distortion, from the option or the file but not both."""
-    folder = None if frames.is_video else camera_of_folder(Path(frames.paths[0]).parent)
+    folder of the frames, where they are image files) and the distortion, from the option or the file but
+    not both."""
+    folder = None if frames is None or frames.is_video else camera_of_folder(Path(frames.paths[0]).parent)
     (k, file_dist), dist = parse_intrinsics(intrinsics, calib_row, folder), parse_distortion(distortion)
     if file_dist is not None:
         if dist is not None:
@@ -109,6 +111,8 @@ def open_input(source: str, dataset: str | None = None, intrinsics: str | None =
     timestamps and ground truth are used unless given explicitly (``gt`` is then read as that
     dataset's ground-truth file)."""
     check_fps(fps)
+    if is_live(source):
+        return _live_input(source, dataset, intrinsics, distortion, gt, fps, start, stride, max_frames, calib_row)
     reads: dict[str, tuple[Path, ...]] = {}
     if intrinsics is not None and Path(intrinsics).is_file():
         reads["the calibration file"] = (Path(intrinsics),)
@@ -138,3 +142,21 @@ def open_input(source: str, dataset: str | None = None, intrinsics: str | None =
     ground_truth = _stamp(read_trajectory(gt), frames, str(gt)) if gt is not None else None
     return RunInput(source, "video" if frames.is_video else "images", frames, k, dist, ground_truth,
                     None if gt is None else str(gt), reads)
+
+
+def _live_input(source: str, dataset: str | None, intrinsics: str | None, distortion: str | None,
+                gt: str | Path | None, fps: float | None, start: int, stride: int, max_frames: int | None,
+                calib_row: int | None) -> RunInput:
+    """A camera or stream: only the calibration and --max-frames apply (the frames come as they come, on
+    the wall clock); the options that need a recording are refused in one line."""
+    given = {"--dataset": dataset is not None, "--gt": gt is not None, "--fps": fps is not None,
+             "--start": start != 0, "--stride": stride != 1}
+    refused = [name for name, used in given.items() if used]
+    if refused:
+        raise InputError(f"{', '.join(refused)}: a live source ({source}) has no recording to read them from; "
+                         "record it first to evaluate or subsample it")
+    k, dist = _calibration(intrinsics, distortion, calib_row, None)
+    if k is None:
+        raise InputError(f"--intrinsics fx,fy,cx,cy is required for the live source {source} (pixels of its frames)")
+    reads = {"the calibration file": (Path(intrinsics),)} if Path(intrinsics).is_file() else {}
+    return RunInput(source, "live", LiveSource(source, max_frames), k, dist, None, None, reads)

@@ -15,7 +15,7 @@ from mvoformer.runtime.trajectory import OutputFormat
 
 @dataclass(frozen=True)
 class RunOptions:
-    input: str  # a video, an image folder or glob; a dataset folder with ``dataset``
+    input: str  # a video, an image folder or glob; a dataset folder with ``dataset``; a camera or stream URL
     intrinsics: str | None = None  # "fx,fy,cx,cy" or a calibration file (optional with ``dataset``)
     calib_row: int | None = None  # the camera's projection row of a KITTI calib.txt
     model: Path | None = None  # a model directory; None: the bundled default model
@@ -36,3 +36,8 @@ class RunOptions:
     t_max_diff: float = 0.01  # s, ground-truth association
     resize: ResizePolicy = ResizePolicy.COVER
     backend: Backend = Backend.BA
+    json: Path | None = None  # the run as JSON (`runtime.run.record`)
+    quiet: bool = False  # no progress line and no summary (warnings and errors still)
+    viz: bool = False  # open a Rerun viewer on the run
+    rrd: Path | None = None  # write a Rerun recording of the run
+    video_out: Path | None = None  # a video of the frames with their flow beside the path

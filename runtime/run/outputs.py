@@ -8,6 +8,7 @@ leaves an earlier result in place.
 from __future__ import annotations
 
 import glob as globlib
+import re
 from pathlib import Path
 from typing import Iterable
 
@@ -15,6 +16,7 @@ import numpy as np
 
 from mvoformer.runtime.contract import MOTION_FRAME
 from mvoformer.runtime.line_writer import LineWriter, comment_lines
+from mvoformer.runtime.live import is_live
 
 TRAJECTORY_SUFFIX = "_traj.txt"
 # Folder names that say which camera or stream, not which sequence (KITTI, TUM RGB-D, EuRoC, TartanAir
@@ -41,6 +43,9 @@ def default_output(source: str) -> Path:
     in (``seq/*.png`` -> ``seq``). Inputs often live in read-only dataset folders, so the default is never
     beside them."""
     path = Path(source)
+    if is_live(source):  # camera0, video0, or the stream's host and path: live_<...>_traj.txt
+        name = f"camera{source}" if source.isdigit() else re.sub(r"[^A-Za-z0-9]+", "_", source.split("://")[-1]).strip("_")
+        return Path(f"live_{name or 'stream'}{TRAJECTORY_SUFFIX}")
     if globlib.has_magic(source):
         fixed = next((i for i, p in enumerate(path.parts) if globlib.has_magic(p)), len(path.parts))
         name = sequence_name(Path(*path.parts[:fixed]) if fixed else Path.cwd())

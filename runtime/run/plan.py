@@ -20,7 +20,7 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Iterator
-from contextlib import ExitStack
+from contextlib import ExitStack, closing
 from dataclasses import dataclass
 from itertools import chain
 from pathlib import Path
@@ -28,21 +28,25 @@ from pathlib import Path
 from mvoformer.runtime import model_dir as model_dirs
 from mvoformer.runtime.camera import check_intrinsics
 from mvoformer.runtime.errors import InputError
+from mvoformer.runtime.evaluation import Comparison
 from mvoformer.runtime.frames import Frame
 from mvoformer.runtime.gt_steps import GroundTruthSteps, require_common_timestamps
 from mvoformer.runtime.limits import check_threads, check_tolerance
 from mvoformer.runtime.model_dir import ModelError, ModelSpec, load_model_dir
 from mvoformer.runtime.odometry import Odometry, Pose
 from mvoformer.runtime.output_paths import STDOUT, check_outputs
+from mvoformer.runtime.overlay import OverlayVideo, check_video_path
 from mvoformer.runtime.pose_chain import ScaleMode
 from mvoformer.runtime.run.evaluate import evaluate_and_plot
 from mvoformer.runtime.run.inputs import RunInput, open_input
 from mvoformer.runtime.run.loop import PoseLog, StopOnSignal, track_frames
 from mvoformer.runtime.run.options import RunOptions
 from mvoformer.runtime.run.outputs import MotionWriter, default_output
+from mvoformer.runtime.run.record import run_record, write_record
 from mvoformer.runtime.run.report import Progress, RunResult, WarningHandler, format_summary
 from mvoformer.runtime.trajectory import OutputFormat, TrajectoryWriter
 from mvoformer.runtime.version import package_version
+from mvoformer.runtime.viz import RunView, import_rerun
 
 SCALE_NOTES = {
     ScaleMode.NETWORK: "translation as the network predicts it (monocular: the trajectory's scale is arbitrary)",
@@ -103,7 +107,7 @@ class RunPlan:
     def execute(self, warnings: WarningHandler | None = None) -> RunResult:
         """Track every frame into the files; the result holds what was done and the report to print."""
         o = self.options
-        progress = Progress(len(self.input.frames))
+        progress = Progress(len(self.input.frames), quiet=o.quiet)
         if warnings is not None:
             warnings.progress = progress  # warnings clear the progress line first
         keep = PoseLog() if self.input.ground_truth is not None or o.plot is not None else None
@@ -113,6 +117,9 @@ class RunPlan:
         with ExitStack() as files, StopOnSignal() as stop:
             trajectory = files.enter_context(TrajectoryWriter(self.output, o.fmt.value, header, "camera"))
             motions = files.enter_context(MotionWriter(o.motions, header)) if o.motions is not None else None
+            view = self._view(files)
+            video = files.enter_context(closing(OverlayVideo(o.video_out, self.input.frames.rate))) \
+                if o.video_out is not None else None
 
             def write(pose: Pose) -> None:
                 trajectory.write(pose.matrix, pose.timestamp)
@@ -120,6 +127,10 @@ class RunPlan:
                     if motions is not None:
                         motions.write(pose.motion)
                     result.motions += 1
+                if view is not None:
+                    view.add(result.frames, pose)
+                if video is not None:
+                    video.add(pose)
                 result.frames += 1
                 if keep is not None:
                     keep.add(pose)
@@ -135,11 +146,24 @@ class RunPlan:
                 result.error = error
                 self._flush_into(write)
             result.interrupted = result.interrupted or stop.requested
-        result.seconds = time.perf_counter() - t0
-        progress.close()
-        result.skipped = self.input.frames.skipped
-        result.report = "\n".join(self._report(result, keep))
+            result.seconds = time.perf_counter() - t0
+            progress.close()
+            result.skipped = self.input.frames.skipped
+            result.dropped = getattr(self.input.frames, "dropped", 0)
+            report, result.comparison = self._report(result, keep)
+            if view is not None and result.comparison is not None:
+                view.reference(result.comparison)
+        result.report = "\n".join(report)
+        if o.json is not None:
+            write_record(o.json, run_record(self, result))
         return result
+
+    def _view(self, files: ExitStack) -> RunView | None:
+        """The Rerun view of the run (--viz, --rrd), closed with the files."""
+        o = self.options
+        if not (o.viz or o.rrd is not None):
+            return None
+        return files.enter_context(closing(RunView(Path(o.input).name or "live", o.rrd, spawn=o.viz)))
 
     def _flush_into(self, write) -> None:
         """The poses the back end still holds, after the loop stopped early (they are as good as those
@@ -150,7 +174,8 @@ class RunPlan:
         except (Exception, KeyboardInterrupt):  # noqa: BLE001 - the files already hold every earlier pose
             pass
 
-    def _report(self, result: RunResult, keep: PoseLog | None) -> list[str]:
+    def _report(self, result: RunResult, keep: PoseLog | None) -> tuple[list[str], Comparison | None]:
+        """The summary's lines, and the evaluation's comparison (None without ground truth)."""
         o, times = self.options, self.odometry.times
         trajectory, motions = (None if p is None else "standard output" if p == STDOUT else str(p)
                                for p in (self.output, o.motions))
@@ -161,10 +186,16 @@ class RunPlan:
         done = self.odometry.stage.summary()
         if done is not None:
             lines.insert(2, f"backend:       {done}")
+        comparison = None
         if keep is not None and len(keep) >= 2:
-            lines += evaluate_and_plot(keep.trajectory(), self.input.ground_truth, self.input.ground_truth_source,
-                                       trajectory, o.plot, o.t_max_diff)
-        return lines
+            evaluation, comparison = evaluate_and_plot(keep.trajectory(), self.input.ground_truth,
+                                                       self.input.ground_truth_source, trajectory, o.plot,
+                                                       o.t_max_diff)
+            lines += evaluation
+        for what, path in (("video", o.video_out), ("recording", o.rrd), ("record", o.json)):
+            if path is not None:
+                lines.append(f"{what + ':':<15}{path}")
+        return lines, comparison
 
 
 def plan(options: RunOptions) -> RunPlan:
@@ -179,8 +210,10 @@ def plan(options: RunOptions) -> RunPlan:
     if src.ground_truth is not None:
         _check_ground_truth_share(src, o.t_max_diff)
     output = o.output or default_output(o.input)
-    outputs = {"--output": output, "--motions": o.motions, "--plot": o.plot}
+    outputs = {"--output": output, "--motions": o.motions, "--plot": o.plot, "--json": o.json, "--rrd": o.rrd,
+               "--video-out": o.video_out}
     check_outputs(outputs, src.reads, TO_STDOUT)
+    check_extras(o)
     head, rest = _first_two_frames(src)
     spec = _model_spec(o.model)
     check_outputs(outputs, {"a file of the model directory": spec.files}, TO_STDOUT)
@@ -190,6 +223,14 @@ def plan(options: RunOptions) -> RunPlan:
     for frame in head:
         odometry.check_frame(frame.image)
     return RunPlan(o, src, output, spec, head[0].image.shape[:2], chain(head, rest), odometry, steps)
+
+
+def check_extras(o: RunOptions) -> None:
+    """What the viewer and the video need, before anything is opened: the Rerun SDK, a video suffix."""
+    if o.viz or o.rrd is not None:
+        import_rerun()
+    if o.video_out is not None:
+        check_video_path(o.video_out)
 
 
 def _check_ground_truth_share(src: RunInput, t_max_diff: float) -> None:

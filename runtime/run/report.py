@@ -13,9 +13,12 @@ import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import IO, Callable
+from typing import IO, TYPE_CHECKING, Callable
 
 from mvoformer.runtime.contract import Graph
+
+if TYPE_CHECKING:
+    from mvoformer.runtime.evaluation import Comparison
 
 TTY_REFRESH_S = 0.1  # redraw at most this often on a terminal
 LOG_INTERVAL_S = 30.0  # one plain line this often elsewhere
@@ -48,8 +51,9 @@ class Progress:
     """
 
     def __init__(self, total: int | None, stream: IO[str] | None = None, interval: float = LOG_INTERVAL_S,
-                 clock: Callable[[], float] = time.perf_counter):
+                 clock: Callable[[], float] = time.perf_counter, quiet: bool = False):
         self.total = total or None
+        self.quiet = quiet  # --quiet: no line at all
         self._stream = stream
         self.interval = interval
         self.clock = clock
@@ -74,6 +78,8 @@ class Progress:
 
     def update(self, frames: int) -> None:
         self.frames = frames
+        if self.quiet:
+            return
         now = self.clock()
         tty = _isatty(self.stream)
         if now - self._last < (TTY_REFRESH_S if tty else self.interval):
@@ -125,10 +131,12 @@ class RunResult:
     frames: int = 0  # poses written
     motions: int = 0  # motions written (frames - 1 once running)
     skipped: int = 0  # corrupt frames passed over
+    dropped: int = 0  # live sources: frames that came while the tracker was busy (the newest is tracked)
     seconds: float = 0.0  # wall time of the tracking loop
     interrupted: bool = False
     error: Exception | None = None  # an input error mid-stream, or too few frames: the run's exit status
     report: str = ""
+    comparison: Comparison | None = None  # the evaluation against the ground truth, where there is one
 
     @property
     def fps(self) -> float:
@@ -155,6 +163,9 @@ def format_summary(result: RunResult, seconds: dict[str, float], calls: dict[str
         f"frame{'s' if result.skipped != 1 else ''} skipped{state}",
         f"time:          {result.seconds:.2f} s, {result.fps:.2f} FPS overall",
     ]
+    if result.dropped:
+        lines.append(f"live:          {result.dropped} frames dropped: they came while the tracker was busy, and "
+                     "the newest frame is always the one tracked")
     if gt_unmatched:
         lines.append(f"warning:       {gt_unmatched} pair(s) had no ground-truth pose within {t_max_diff:g} s: "
                      "their step length is the previous pair's")

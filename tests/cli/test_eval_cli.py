@@ -165,7 +165,7 @@ def test_outputs_are_checked_before_any_work(files, runner, monkeypatch):
     before = {p.name: p.read_bytes() for p in files.iterdir()}
     cases = [
         (["--plot", str(files / "no" / "p.png")], "--plot", "the folder", "does not exist"),
-        (["--plot", str(files / "p.xyz")], "OpenCV cannot write this image type"),
+        (["--plot", str(files / "p.xyz")], "name it .png"),
         (["--json", str(files / "no" / "r.json")], "--json", "does not exist"),
         (["--json", str(files)], "is a folder"),
         (["--json", gt], "--json", "is the REF file"),

@@ -13,6 +13,7 @@ import pytest
 
 from mvoformer.cli.eval import app as eval_app
 from mvoformer.runtime import geometry as G
+from mvoformer.runtime.evaluation.figures import matplotlib_available
 from mvoformer.runtime.run.outputs import read_motions
 from mvoformer.runtime.trajectory import read_kitti, read_tartanair, read_tum
 
@@ -173,7 +174,7 @@ def test_scale_unit_and_gt(clip, model, tmp_path, mvo_run):
     assert data_lines(tmp_path / "g_m.txt") == data_lines(tmp_path / "n_m.txt")
     assert f"# scale: gt: every step rescaled to the ground-truth motion norm of its frame pair (TartanVO " \
            f"protocol), from {gt}" in (tmp_path / "g.txt").read_text()
-    assert "evaluation:    ATE rmse" in result.stdout and "ATE (m)" in result.stdout
+    assert "ATE (m)" in result.stdout and result.stdout.count("ATE") == 1  # the table alone: the ATE once
 
 
 def test_evaluation_equals_mvo_eval_and_plot(clip, model, tmp_path, mvo_run, runner):
@@ -183,13 +184,15 @@ def test_evaluation_equals_mvo_eval_and_plot(clip, model, tmp_path, mvo_run, run
     row = next(line for line in result.stdout.splitlines() if line.startswith("ATE (m)"))
     reference = ok(runner.invoke(eval_app, [str(gt), str(out)]))
     assert row == next(line for line in reference.stdout.splitlines() if line.startswith("ATE (m)"))
-    assert f"{FRAMES} poses matched to {gt}" in result.stdout and f"plot:          {png}" in result.stdout
+    assert f"matched:       {FRAMES} pose pairs" in result.stdout and f"ground truth:  {gt}" in result.stdout
+    assert f"plot:          {png}" in result.stdout
+    page = (1045, 1430, 3) if matplotlib_available() else (800, 900, 3)  # evo's page, or OpenCV's fallback
     image = cv2.imread(str(png))
-    assert image.shape == (800, 900, 3) and (image < 128).any()
+    assert image.shape == page and (image < 128).any()
     alone = tmp_path / "alone.png"  # a new file: the one above cannot pass for it
     result = ok(mvo_run(video, "--intrinsics", k, "--model", model, "-o", out, "--plot", alone, "--max-frames", 5))
-    assert f"plot:          {alone}" in result.stdout and "evaluation:" not in result.stdout
-    assert cv2.imread(str(alone)).shape == (800, 900, 3)  # without GT: the estimate alone
+    assert f"plot:          {alone}" in result.stdout and "ATE" not in result.stdout
+    assert cv2.imread(str(alone)).shape == page  # without GT: the estimate alone, on the same page
 
 
 def test_resize_distortion_threads_device(tmp_path, model, mvo_run):
@@ -238,7 +241,7 @@ def test_dataset_folder(clip, model, tmp_path, mvo_run):
     text = (tmp_path / "t.txt").read_text()
     assert "(kitti, 160x120 frames" in text and "timestamps: the kitti dataset's timestamps" in text
     assert f"intrinsics: fx {k.split(',')[0]} " in text
-    assert f"poses matched to kitti dataset {seq}" in result.stdout
+    assert f"ground truth:  kitti dataset {seq}" in result.stdout
     # the folder's frames are the decoded video's: the same poses as the plain folder run
     ok(mvo_run(frames, "--intrinsics", k, "--model", model, "-o", tmp_path / "f.txt", "--fps", FPS,
               "--scale", "gt", "--gt", gt))
@@ -254,7 +257,7 @@ def test_dataset_folder(clip, model, tmp_path, mvo_run):
 def test_real_kitti_clip(shared_data, model, tmp_path, mvo_run):
     result = ok(mvo_run(shared_data / "kitti_seq1", "--dataset", "kitti", "--model", model, "-o", tmp_path / "k.txt",
                        "--scale", "gt", "--max-frames", 20, "--format", "kitti"))
-    assert len(read_kitti(tmp_path / "k.txt")) == 20 and "20 poses matched" in result.stdout
+    assert len(read_kitti(tmp_path / "k.txt")) == 20 and "matched:       20 pose pairs" in result.stdout
 
 
 def test_real_euroc_clip_with_distortion(shared_data, model, tmp_path, mvo_run):
@@ -263,7 +266,7 @@ def test_real_euroc_clip_with_distortion(shared_data, model, tmp_path, mvo_run):
     traj = read_tum(tmp_path / "e.txt")
     assert len(traj) == 32 and traj.timestamps[0] == pytest.approx(1403715273.262143, abs=1e-6)  # ns names -> s
     assert "distortion: -0.28340811,0.07395907," in (tmp_path / "e.txt").read_text()
-    assert "32 poses matched to euroc dataset" in result.stdout
+    assert "matched:       32 pose pairs" in result.stdout and "ground truth:  euroc dataset" in result.stdout
 
 
 def test_t_max_diff(clip, model, tmp_path, mvo_run):

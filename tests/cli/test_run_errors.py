@@ -153,7 +153,7 @@ def test_unwritable_outputs_fail_before_any_work(frames, model, tmp_path, mvo_ru
         (["-o", "/proc/version"], "--output /proc/version is not writable"),
         (["-o", previous, "--motions", tmp_path / "no" / "m.txt"], "--motions", "does not exist"),
         (["-o", previous, "--plot", tmp_path / "no" / "p.png"], "--plot", "does not exist"),
-        (["-o", previous, "--plot", tmp_path / "p.xyz"], "OpenCV cannot write this image type"),
+        (["-o", previous, "--plot", tmp_path / "p.xyz"], "name it .png"),
         (["-o", previous, "--motions", previous], "--output and --motions are the same file"),
     ]
     for extra, *fragments in cases:

@@ -110,7 +110,7 @@ def test_few_matched_poses_name_the_likely_cause(tmp_path, model, mvo_run):
             "recording's --fps") in result.stderr
     result = ok(mvo_run(frames, "--intrinsics", K, "--model", model, "-o", tmp_path / "t.txt", "--gt", gt,
                         "--fps", 10))
-    assert "warning: only" not in result.stderr and "26 poses matched" in result.stdout
+    assert "warning: only" not in result.stderr and "matched:       26 pose pairs" in result.stdout
 
 
 def test_video_ground_truth_without_timestamps_must_count_the_frames(tmp_path, model, mvo_run):
@@ -121,7 +121,7 @@ def test_video_ground_truth_without_timestamps_must_count_the_frames(tmp_path, m
                  "poses.txt: 4 poses without timestamps for 6 frames (poses pair with frames by index)")
     kitti.write_text(kitti_lines(6))
     result = ok(mvo_run(video, "--intrinsics", K, "--model", model, "--gt", kitti, "-o", tmp_path / "t.txt"))
-    assert "6 poses matched" in result.stdout
+    assert "matched:       6 pose pairs" in result.stdout
 
 
 def test_duplicate_ground_truth_timestamps_are_warned_of(frames, model, tmp_path, mvo_run):

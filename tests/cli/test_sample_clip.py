@@ -29,7 +29,7 @@ def data_sha256(path: Path) -> str:
 
 
 def ate(stdout: str) -> float:
-    return float(re.search(r"evaluation:    ATE rmse (\d+\.\d+) m after Sim\(3\)", stdout).group(1))
+    return float(re.search(r"^ATE \(m\) +(\d+\.\d+)", stdout, flags=re.M).group(1))
 
 
 def headline(mvo_run, tmp_path, *extra):
@@ -45,7 +45,7 @@ def test_official_chaining_is_pinned(tmp_path, mvo_run):
     result, out, motions = headline(mvo_run, tmp_path, "--backend", "none")
     assert data_sha256(out) == TRAJECTORY_SHA256
     assert data_sha256(motions) == MOTIONS_SHA256
-    assert "evaluation:    ATE rmse 0.9233 m after Sim(3) alignment (scale 1.5519), 80 poses matched" in result.stdout
+    assert ate(result.stdout) == 0.923256 and "alignment:     sim3, scale 1.551858" in result.stdout
 
 
 def test_headline_command_with_the_back_end(tmp_path, mvo_run):

@@ -276,3 +276,14 @@ def test_rotation_error_is_well_posed_on_a_straight_path():
     wobble[5, :3, :3] = wobble[5, :3, :3] @ G.rotvec_to_matrix(np.array([[0.0, np.radians(3.0), 0.0]]))[0]
     errors = rotation_errors_deg(wobble, gt)
     assert errors[5] == pytest.approx(3.0, abs=0.2) and np.median(errors) < 0.2
+
+
+def test_orientation_alignment_recovers_the_rotation_between_the_two():
+    from mvoformer.runtime.evaluation.metrics import orientation_alignment
+
+    rng = np.random.default_rng(3)
+    r_gt = G.rotvec_to_matrix(rng.normal(scale=0.8, size=(20, 3)))
+    q = G.rotvec_to_matrix(np.array([[0.4, -1.9, 0.7]]))[0]
+    r_est = np.transpose(q)[None] @ r_gt  # the estimate's world rotated away by q^T
+    np.testing.assert_allclose(orientation_alignment(r_est, r_gt), q, atol=1e-12)
+    assert np.linalg.det(orientation_alignment(r_est[:1], r_gt[:1])) == pytest.approx(1.0)

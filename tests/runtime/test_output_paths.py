@@ -85,5 +85,5 @@ def test_folders_fifos_and_devices(files):
 
 
 def test_plot_names_an_image_type(files):
-    with pytest.raises(InputError, match="OpenCV cannot write this image type"):
+    with pytest.raises(InputError, match=r"name it \.png, \.pdf or \.svg"):
         check_outputs({"--plot": files / "p.xyz"})

@@ -52,6 +52,6 @@ def test_a_recording_holds_every_pose(tmp_path):
     assert rows("/world/camera", "Transform3D:translation") == 10
     assert rows("/world/camera", "Pinhole:image_from_camera") == 10
     assert rows("/world/trajectory", "LineStrips3D:strips") == 10
-    assert rows("/world/camera/image", "Image:buffer") == 10
-    assert rows("/flow", "Image:buffer") == 9
+    assert rows("/world/camera/image", "EncodedImage:blob") == 10
+    assert rows("/flow", "EncodedImage:blob") == 9
     assert rows("/world/ground_truth", "LineStrips3D:strips") == 1

@@ -28,7 +28,7 @@ class FlowFeaturesGraph(nn.Module):
 
 class FlowGraph(nn.Module):
     """Sea-RAFT flow t-1 -> t from both frames and their fnet features: context encoder, a fixed number of
-    refinement steps (unrolled at trace time), one convex upsampling after the last step."""
+    refinement steps (unrolled at trace time), one convex upsampling of the flow after the last step."""
 
     def __init__(self, sea_raft: SeaRAFT) -> None:
         super().__init__()
@@ -36,8 +36,7 @@ class FlowGraph(nn.Module):
 
     def forward(self, image1: Tensor, image2: Tensor, features1: Tensor, features2: Tensor) -> tuple[Tensor]:
         # image1, image2 (1, 3, H, W); features1, features2 (1, 256, H/8, W/8) -> flow (1, 2, H, W) pixels
-        flow, _info = self.sea_raft.flow_from_features(image1, image2, features1, features2)
-        return (flow,)
+        return (self.sea_raft.final_flow(image1, image2, features1, features2),)
 
 
 class DinoGraph(nn.Module):

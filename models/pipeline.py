@@ -4,7 +4,7 @@ Two ways to compute the same numbers:
 
 - default: the runtime's chain (`runtime.graph_chain.GraphChain`) over torch modules (`torch_chain`): frame
   t's Sea-RAFT fnet features and DINO tokens are computed once, when t arrives, and reused for the pair
-  (t, t+1); the flow comes from ``flow_from_features`` (one convex upsampling after the last step); the
+  (t, t+1); the flow comes from ``final_flow`` (one convex upsampling after the last step); the
   models keep the samplers they were built with (``Sampler.GATHER`` for the exported ones).
 - ``official_style=True``: the way the official code runs (``Tester.py`` / ``infer.py``): for every pair
   DINOv3 on both frames as one batch and Sea-RAFT from the two images (fnet on both), upsampling after
@@ -49,8 +49,8 @@ def torch_chain(pose_network: PoseNetwork, sea_raft: SeaRAFT | None = None,
     compute = {Graph.POSE_NETWORK: pose}
     if sea_raft is not None:
         compute[Graph.FLOW_FEATURES] = lambda f: {"features": sea_raft.features(f["image"])}
-        compute[Graph.FLOW] = lambda f: {"flow": sea_raft.flow_from_features(
-            f["image1"], f["image2"], f["features1"], f["features2"])[0]}
+        compute[Graph.FLOW] = lambda f: {"flow": sea_raft.final_flow(
+            f["image1"], f["image2"], f["features1"], f["features2"])}
     if dino is not None:
         compute[Graph.DINO] = lambda f: {"tokens": dino(f["image"])}
     configuration = Configuration.FULL if pose_network.config.semantic else Configuration.FLOW_ONLY

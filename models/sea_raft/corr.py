@@ -104,6 +104,10 @@ def window_gather(corr: Tensor, x: Tensor, y: Tensor, k: int) -> Tensor:
 
     corr (N, 1, H, W); x, y (N,) the window's first tap. Returns (N, k, k) with [a, b] sampled at
     (x + a, y + b), exactly grid_sample's align_corners=True values for those points.
+
+    The cells are gathered column-major ([x, y]), the order the result is indexed in, so that no
+    Transpose of the window follows (16 of them per pair at 480x640: 4 % of the flow graph's kernel time
+    on ORT CPU). Same arithmetic in the same order as a row-major gather: the same values.
     """
     n, _, hh, ww = corr.shape
     # A finite band keeps floor and the int64 cast defined; beyond it every cell is outside anyway.
@@ -115,12 +119,11 @@ def window_gather(corr: Tensor, x: Tensor, y: Tensor, k: int) -> Tensor:
     steps = torch.arange(k + 1, device=corr.device)
     cols = fx0.to(torch.int64).view(n, 1) + steps  # (N, k+1)
     rows = fy0.to(torch.int64).view(n, 1) + steps
-    inside = ((rows >= 0) & (rows < hh)).unsqueeze(2) & ((cols >= 0) & (cols < ww)).unsqueeze(1)  # (N, k+1, k+1)
+    inside = ((cols >= 0) & (cols < ww)).unsqueeze(2) & ((rows >= 0) & (rows < hh)).unsqueeze(1)  # (N, k+1, k+1)
     flat = (torch.arange(n, device=corr.device) * (hh * ww)).view(n, 1, 1) \
-        + rows.clamp(0, hh - 1).unsqueeze(2) * ww + cols.clamp(0, ww - 1).unsqueeze(1)  # (N, k+1, k+1)
+        + cols.clamp(0, ww - 1).unsqueeze(2) + rows.clamp(0, hh - 1).unsqueeze(1) * ww  # (N, k+1, k+1)
     # One flat Gather(axis=0) over the volume as it lies in memory (no table copy).
     cells = torch.index_select(corr.reshape(-1), 0, flat.reshape(-1)).view(n, k + 1, k + 1)
-    cells = cells * inside.to(cells.dtype)  # [row (y), col (x)]
-    across = wx0 * cells[:, :, :k] + wx1 * cells[:, :, 1:]  # (N, k+1, k): blend along x
-    window = wy0 * across[:, :k] + wy1 * across[:, 1:]  # (N, k [b], k [a])
-    return window.transpose(1, 2)  # (N, k [a], k [b])
+    cells = cells * inside.to(cells.dtype)  # [col (x), row (y)]
+    across = wx0 * cells[:, :k] + wx1 * cells[:, 1:]  # (N, k [a], k+1): blend along x
+    return wy0 * across[:, :, :k] + wy1 * across[:, :, 1:]  # (N, k [a], k [b]): blend along y

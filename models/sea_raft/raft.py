@@ -81,12 +81,17 @@ class SeaRAFT(nn.Module):
         fmap1, fmap2: ``features(image1)``, ``features(image2)``.
         """
         height, width = image1.shape[-2:]
-        net, context, flow, info = self._initial_state(image1, image2, fmap1, fmap2)
-        pyramid = self._pyramid(fmap1, fmap2)
-        for _ in range(self.config.iterations):
-            net, flow, info = self._step(net, context, pyramid, flow)
-        flow_up, info_up = self._upsample(net, flow, info)
-        return unpad(flow_up, height, width), unpad(info_up, height, width)
+        net, flow, info = self._refine(image1, image2, fmap1, fmap2)
+        up = self._upsample(net, torch.cat([FACTOR * flow, info], dim=1))  # (B, 6, H', W')
+        return unpad(up[:, :2], height, width), unpad(up[:, 2:], height, width)
+
+    def final_flow(self, image1: Tensor, image2: Tensor, fmap1: Tensor, fmap2: Tensor) -> Tensor:
+        """``flow_from_features``' flow alone, (B, 2, H, W): the flow graph's output. The info channels are
+        not upsampled (two thirds of the convex upsampling's work, for an output nobody reads); each
+        channel is upsampled on its own, so the flow is the same."""
+        height, width = image1.shape[-2:]
+        net, flow, _info = self._refine(image1, image2, fmap1, fmap2)
+        return unpad(self._upsample(net, FACTOR * flow), height, width)
 
     def forward(self, image1: Tensor, image2: Tensor) -> tuple[Tensor, Tensor]:
         """image1, image2 (B, 3, H, W) in [0, 255] -> flow (B, 2, H, W), info (B, 4, H, W)."""
@@ -106,9 +111,9 @@ class SeaRAFT(nn.Module):
         for step in range(self.config.iterations + 1):
             if step > 0:
                 net, flow, info = self._step(net, context, pyramid, flow)
-            flow_up, info_up = self._upsample(net, flow, info)
-            flows.append(unpad(flow_up, height, width))
-            infos.append(unpad(info_up, height, width))
+            up = self._upsample(net, torch.cat([FACTOR * flow, info], dim=1))
+            flows.append(unpad(up[:, :2], height, width))
+            infos.append(unpad(up[:, 2:], height, width))
         return flows, infos
 
     # ---- parts ------------------------------------------------------------------------------------
@@ -145,13 +150,19 @@ class SeaRAFT(nn.Module):
         head = self.flow_head(net)
         return net, flow + head[:, :2], head[:, 2:]
 
-    def _upsample(self, net: Tensor, flow: Tensor, info: Tensor) -> tuple[Tensor, Tensor]:
-        """Convex upsampling of flow (pixels, so x8) and info with the mask predicted from ``net``."""
+    def _refine(self, image1: Tensor, image2: Tensor, fmap1: Tensor, fmap2: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """Hidden state, flow and info at 1/8 after ``config.iterations`` steps."""
+        net, context, flow, info = self._initial_state(image1, image2, fmap1, fmap2)
+        pyramid = self._pyramid(fmap1, fmap2)
+        for _ in range(self.config.iterations):
+            net, flow, info = self._step(net, context, pyramid, flow)
+        return net, flow, info
+
+    def _upsample(self, net: Tensor, data: Tensor) -> Tensor:
+        """Convex upsampling of data (B, C, h, w) (flow already x8, pixels) with the mask predicted from ``net``."""
         mask = 0.25 * self.upsample_weight(net)  # (B, 576, h, w)
-        stacked = torch.cat([FACTOR * flow, info], dim=1)  # (B, 6, h, w)
         with self._stage("upsample"):
-            up = convex_upsample(stacked, mask)  # (B, 6, H', W')
-        return up[:, :2], up[:, 2:]
+            return convex_upsample(data, mask)  # (B, C, H', W')
 
     # ---- static shape checks (plain ints under tracing: no data-dependent branching) ---------------
 

@@ -87,3 +87,15 @@ def test_each_graph_carries_the_manifest_facts_in_its_metadata(tiny):
         assert meta.pop("graph") == name
         assert meta.pop("inputs") == entry["inputs"] and meta.pop("outputs") == entry["outputs"]
         assert meta == facts
+
+
+def test_the_flow_graph_transposes_no_correlation_window(tiny_full):
+    """The window lookup gathers its cells in the order it returns them (models/sea_raft/corr.py): no
+    Transpose of an (N, k, k) window per level and iteration, which were 4 % of the flow graph's time."""
+    _, directory = tiny_full
+    model = onnx.load(str(directory / "flow.onnx"))
+    shapes = {v.name: [d.dim_value for d in v.type.tensor_type.shape.dim] for v in model.graph.value_info}
+    transposed = [shapes.get(n.input[0]) for n in model.graph.node if n.op_type == "Transpose"]
+    k = 2 * 4 + 1  # the tiny Sea-RAFT's radius 4
+    assert transposed and all(s is not None for s in transposed)
+    assert not [s for s in transposed if len(s) == 3 and s[1:] == [k, k]]

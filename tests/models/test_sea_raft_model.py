@@ -43,6 +43,16 @@ def test_forward_is_features_then_flow_from_features(tiny):
 
 
 @torch.no_grad()
+def test_final_flow_is_the_flow_of_flow_from_features_bit_for_bit(tiny):
+    """The flow graph's path upsamples the flow alone; each channel is upsampled on its own, so it equals."""
+    im1, im2 = frames(1, 61, 75, seed=3)
+    fmap1, fmap2 = tiny.features(im1), tiny.features(im2)
+    flow = tiny.final_flow(im1, im2, fmap1, fmap2)
+    assert flow.shape == (1, 2, 61, 75)
+    assert torch.equal(flow, tiny.flow_from_features(im1, im2, fmap1, fmap2)[0])
+
+
+@torch.no_grad()
 def test_all_iterations_ends_at_forward(tiny):
     im1, im2 = frames(1, 64, 72, seed=1)
     flows, infos = tiny.forward_all_iterations(im1, im2)

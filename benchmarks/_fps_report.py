@@ -26,7 +26,7 @@ TORCH_LABELS = {
     "sea_raft.upsample": "  convex upsampling (every iteration)",
     "sea_raft.other": "  other (padding, grids, unpad)",
     "dis_flow": "DIS flow (OpenCV)",
-    "dino": "DINOv3 (2 frames, one batch)",
+    "dino": "DINOv3 (1 frame; the previous one's tokens kept, as infer.py)",
     "decoder": "MVOFormer pose network",
     "decoder.resnet": "  ResNet-50 on flow + intrinsics",
     "decoder.encoder": "  deformable encoder",

@@ -1,11 +1,13 @@
 """The torch eager side of benchmarks/fps.py, computed the way the official code runs it.
 
-Per pair (t-1, t), as ``infer.py`` / ``Tool/Train_Test/Tester.py`` do: Sea-RAFT from the two images (fnet
+Per pair (t-1, t), as the official inference loop (``infer.py``) does: Sea-RAFT from the two images (fnet
 on both frames, the context encoder, the correlation pyramid, ``iterations`` updates, convex upsampling
-after every iteration: ``SeaRAFT.forward_all_iterations``, the last flow used), DINOv3 on both frames as
-one batch, then the pose network; every bilinear sampler is ``F.grid_sample`` (correlation lookup,
-deformable attention in plain torch, token warp). Frames are preprocessed with the runtime's
-``Preprocessor``, once per frame, as the ORT side does.
+after every iteration: ``SeaRAFT.forward_all_iterations``, the last flow used), DINOv3 on the new frame
+only (``infer.py`` keeps the previous frame's tokens, ``rnn_time=True``), then the pose network; every
+bilinear sampler is ``F.grid_sample`` (correlation lookup, deformable attention in plain torch, token
+warp). Frames are preprocessed with the runtime's ``Preprocessor``, once per frame, as the ORT side does.
+The ratio of the two sides is therefore the one a user of the official code sees; what the ORT side
+saves beyond it is fnet once per frame, one upsampling per pair and the gather samplers.
 
 Stage times come from forward hooks on the models' submodules and from Sea-RAFT's own ``stage_timer``
 switch (the correlation pyramid, every lookup, every convex upsampling), set on this side's copy of the
@@ -23,6 +25,7 @@ import json
 import time
 from collections import defaultdict
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -42,6 +45,15 @@ from benchmarks._fps_ort import Step, peak_rss_mb
 SEA_RAFT_MODULES = {"fnet": "fnet", "cnet": "cnet", "init_conv": "cnet", "update_block": "updates",
                     "flow_head": "updates", "upsample_weight": "upsample"}
 POSE_NETWORK_MODULES = ("resnet", "encoder", "decoder", "head")
+
+
+@dataclass(frozen=True)
+class Frame:
+    """What the loop keeps of the previous frame: its array, tensor and DINOv3 tokens (None without DINO)."""
+
+    array: np.ndarray  # (1, 3, H, W) float32 RGB [0, 255]
+    image: torch.Tensor  # the same memory as a tensor
+    tokens: torch.Tensor | None  # (1, C, h, w)
 
 
 class StageClock:
@@ -93,7 +105,7 @@ class OfficialTorch:
             self.sea_raft.stage_timer = lambda stage: self.clock.stage(f"sea_raft.{stage}")
         for attr in POSE_NETWORK_MODULES:  # stage names as the graph's, "decoder"
             self.clock.hook(getattr(self.pose_network, attr), f"decoder.{attr}")
-        self._prev: tuple[np.ndarray, torch.Tensor] | None = None
+        self._prev: Frame | None = None
 
     @torch.no_grad()
     def step(self, frame: np.ndarray) -> Step:
@@ -104,10 +116,14 @@ class OfficialTorch:
         with self.clock.stage("preprocess"):
             image_np = self.preprocess(frame, self.clip.bgr)  # (1, 3, H, W) float32 RGB [0, 255]
             image = torch.from_numpy(image_np)
-        prev, self._prev = self._prev, (image_np, image)
+        tokens = None
+        if self.dino is not None:
+            with self.clock.stage("dino"):
+                tokens = self.dino(image)  # (1, C, h, w): once per frame, kept for the next pair
+        prev, self._prev = self._prev, Frame(image_np, image, tokens)
         motion = None
         if prev is not None:
-            motion = self._pair(prev, (image_np, image))
+            motion = self._pair(prev, self._prev)
         seconds = time.perf_counter() - t0
         stages = self.clock.take()
         for part in ("sea_raft", "decoder"):
@@ -116,19 +132,14 @@ class OfficialTorch:
                 stages[f"{part}.other"] = max(stages[part] - inner, 0.0)
         return Step(seconds, stages, motion)
 
-    def _pair(self, prev: tuple[np.ndarray, torch.Tensor], cur: tuple[np.ndarray, torch.Tensor]) -> np.ndarray:
-        (np1, image1), (np2, image2) = prev, cur
+    def _pair(self, prev: Frame, cur: Frame) -> np.ndarray:
         if self.sea_raft is not None:
             with self.clock.stage("sea_raft"):
-                flow = self.sea_raft.forward_all_iterations(image1, image2)[0][-1]  # (1, 2, H, W)
+                flow = self.sea_raft.forward_all_iterations(prev.image, cur.image)[0][-1]  # (1, 2, H, W)
         else:
             with self.clock.stage("dis_flow"):
-                flow = torch.from_numpy(self.dis(grey_u8(np1), grey_u8(np2)))
-        tokens = ()
-        if self.dino is not None:
-            with self.clock.stage("dino"):
-                both = self.dino(torch.cat([image1, image2]))  # (2, C, h, w): one batch, as the official code
-            tokens = (both[:1], both[1:])
+                flow = torch.from_numpy(self.dis(grey_u8(prev.array), grey_u8(cur.array)))
+        tokens = () if self.dino is None else (prev.tokens, cur.tokens)
         with self.clock.stage("decoder"):
             out = self.pose_network(flow, self.layer, *tokens)
             motion = self.pose_network.motion(out[0], out[1])  # (1, 6)

@@ -3,8 +3,9 @@ pipeline computed the way the official code runs it, on the same weights and the
 
 What users measure: per-graph and end-to-end latency per frame (median and p90 over ``--pairs`` pairs after
 ``--warmup`` warm-up pairs), FPS, peak RSS, parameter counts. The torch side (``_fps_torch``) runs, per
-pair, Sea-RAFT on both images with convex upsampling after every iteration, DINOv3 on both frames, the
-pose network, every sampler ``F.grid_sample``; the ORT side (``_fps_ort``) is ``runtime.Odometry``. Their
+pair, what the official inference loop (``infer.py``) runs: Sea-RAFT on both images with convex
+upsampling after every iteration, DINOv3 on the new frame (the previous frame's tokens kept), the pose
+network, every sampler ``F.grid_sample``; the ORT side (``_fps_ort``) is ``runtime.Odometry``. Their
 motions must agree within ``export.registry.PIPELINE_MOTION_TOLERANCE``.
 
 Noise: the two sides alternate in blocks of ``--block`` pairs, ABBA (ORT then torch on block 0, torch then
@@ -248,12 +249,6 @@ def _compare(record: dict, motions: dict, with_torch: bool) -> dict | None:
            "target_speedup": TARGET_SPEEDUP, "target_met": speedup >= TARGET_SPEEDUP,
            "parity": {"pairs": int(motions["ort"].shape[0]), **p.as_dict(), "tolerance": PIPELINE_MOTION_TOLERANCE,
                       "equal": p.within(PIPELINE_MOTION_TOLERANCE)}}
-    dino = tch["stages"].get("dino")
-    if dino is not None:
-        # infer.py keeps the previous frame's DINOv3 features (rnn_time=True): one frame per pair instead of two.
-        cached = tch["end_to_end"]["median_ms"] - dino["median_ms"] / 2
-        out["torch_infer_py_dino_cached_estimate_ms"] = cached
-        out["speedup_vs_dino_cached_estimate"] = cached / ort["end_to_end"]["median_ms"]
     return out
 
 

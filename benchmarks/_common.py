@@ -31,6 +31,8 @@ def git_commit(root: Path = ROOT) -> str | None:
         if not head.startswith("ref:"):
             return head
         ref = head.split(":", 1)[1].strip()
+        if (git / "commondir").is_file():  # a worktree's branches live in the main repository's folder
+            git = (git / (git / "commondir").read_text().strip()).resolve()
         if (git / ref).is_file():
             return (git / ref).read_text().strip()
         packed = git / "packed-refs"
@@ -53,6 +55,26 @@ def cpu_model() -> str | None:
     return None
 
 
+# The instructions int8 and fp16 speed depend on: x86 vector widths, integer dot products (VNNI), AMX
+# tiles, fp16 conversion and arithmetic; their aarch64 counterparts. Every timed record names those present.
+SPEED_FLAGS = ("avx", "avx2", "fma", "f16c", "avx512f", "avx512bw", "avx512vl", "avx512_vnni", "avx_vnni",
+               "avx512_bf16", "avx512_fp16", "amx_tile", "amx_int8", "amx_bf16", "asimd", "asimddp", "i8mm", "fphp",
+               "asimdhp", "sve")
+
+
+def cpu_flags() -> list[str]:
+    """Which of ``SPEED_FLAGS`` the CPU has (``/proc/cpuinfo``), in that order; empty where unknown."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            key = line.split(":", 1)[0].strip().lower()
+            if key in ("flags", "features"):
+                present = set(line.split(":", 1)[1].split())
+                return [f for f in SPEED_FLAGS if f in present]
+    except OSError:
+        pass
+    return []
+
+
 def gpu_model() -> str | None:
     """The first NVIDIA GPU's name, or None where there is none (or no nvidia-smi)."""
     if shutil.which("nvidia-smi") is None:
@@ -71,7 +93,7 @@ def provenance() -> dict:
     return {
         "date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
         "machine": {"host": platform.node(), "platform": platform.platform(), "processor": platform.processor(),
-                    "cpus": os.cpu_count(), "cpu_model": cpu_model(), "gpu_model": gpu_model(),
+                    "cpus": os.cpu_count(), "cpu_model": cpu_model(), "cpu_flags": cpu_flags(), "gpu_model": gpu_model(),
                     "machine": platform.machine()},
         "commit": git_commit(),
         "versions": {"python": platform.python_version(), "numpy": np.__version__, "opencv": cv2.__version__,

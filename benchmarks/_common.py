@@ -16,6 +16,7 @@ import cv2
 import numpy as np
 import onnxruntime
 
+from mvoformer.runtime.machine import cpu_flags, cpu_model
 from mvoformer.runtime.version import package_version
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -43,36 +44,6 @@ def git_commit(root: Path = ROOT) -> str | None:
     except (OSError, IndexError):
         pass
     return None
-
-
-def cpu_model() -> str | None:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.lower().startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return None
-
-
-# The instructions int8 and fp16 speed depend on: x86 vector widths, integer dot products (VNNI), AMX
-# tiles, fp16 conversion and arithmetic; their aarch64 counterparts. Every timed record names those present.
-SPEED_FLAGS = ("avx", "avx2", "fma", "f16c", "avx512f", "avx512bw", "avx512vl", "avx512_vnni", "avx_vnni",
-               "avx512_bf16", "avx512_fp16", "amx_tile", "amx_int8", "amx_bf16", "asimd", "asimddp", "i8mm", "fphp",
-               "asimdhp", "sve")
-
-
-def cpu_flags() -> list[str]:
-    """Which of ``SPEED_FLAGS`` the CPU has (``/proc/cpuinfo``), in that order; empty where unknown."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            key = line.split(":", 1)[0].strip().lower()
-            if key in ("flags", "features"):
-                present = set(line.split(":", 1)[1].split())
-                return [f for f in SPEED_FLAGS if f in present]
-    except OSError:
-        pass
-    return []
 
 
 def gpu_model() -> str | None:

@@ -1,6 +1,9 @@
-"""benchmarks/_common.py: the commit is read in a worktree too, and every record names the CPU's speed flags."""
+"""benchmarks/_common.py: the commit is read in a worktree too, and every record names the CPU's speed flags
+(runtime/machine.py)."""
 
 from __future__ import annotations
+
+from mvoformer.runtime import machine
 
 from benchmarks import _common
 
@@ -20,6 +23,6 @@ def test_the_commit_of_a_worktree_is_read_from_its_main_repository(tmp_path):
 
 
 def test_cpu_flags_are_the_speed_flags_present_in_order():
-    flags = _common.cpu_flags()
-    assert flags == [f for f in _common.SPEED_FLAGS if f in flags]
+    flags = machine.cpu_flags()
+    assert flags == [f for f in machine.SPEED_FLAGS if f in flags]
     assert _common.provenance()["machine"]["cpu_flags"] == flags

@@ -12,6 +12,7 @@ import numpy as np
 from mvoformer.runtime.contract import (GRAPH_FILES, MANIFEST_FORMAT, MANIFEST_NAME, MANIFEST_VERSION,
                                         Configuration, FlowSource, Graph, graph_inputs, graph_outputs,
                                         required_graphs)
+from mvoformer.runtime.precision import Precision
 
 DEFAULT_MODEL_DIR = Path(__file__).resolve().parent / "assets" / "default"
 
@@ -37,6 +38,7 @@ class ModelSpec:
     input_size: tuple[int, int]  # (height, width) of every graph's image input
     pose_std: np.ndarray  # (6,)
     graphs: dict[Graph, Path]
+    precisions: dict[Graph, Precision]  # each graph's numerics (fp32 where the manifest names none)
 
     @property
     def dis_params(self) -> dict:
@@ -53,7 +55,8 @@ def load_model_dir(path: str | Path | None = None, verify_hashes: bool = True) -
     """Read and check a model directory (the bundled default when ``path`` is None).
 
     Checks: the manifest parses and is ours; every graph the configuration needs is listed and present;
-    each file's sha256 equals the manifest's (a graph replaced after export is refused).
+    each file's sha256 equals the manifest's (a graph replaced after export is refused); its precision,
+    where given, is one this runtime knows (a manifest written before precisions existed means fp32).
     """
     root = Path(path) if path is not None else DEFAULT_MODEL_DIR
     if not root.is_dir():
@@ -84,6 +87,7 @@ def load_model_dir(path: str | Path | None = None, verify_hashes: bool = True) -
         raise ModelError(f"{mpath}: pose_std must have 6 values, has {pose_std.size}")
     listed = _field(manifest, "graphs", mpath)
     graphs: dict[Graph, Path] = {}
+    precisions: dict[Graph, Precision] = {}
     for graph in required_graphs(configuration, flow_source):
         entry = listed.get(graph.value)
         if entry is None:
@@ -100,4 +104,16 @@ def load_model_dir(path: str | Path | None = None, verify_hashes: bool = True) -
                 raise ModelError(f"{mpath}: graph '{graph.value}' {kind} {tuple(entry.get(kind, {}))} "
                                  f"differ from the contract's {names}")
         graphs[graph] = gpath
-    return ModelSpec(root, manifest, configuration, flow_source, input_size, pose_std, graphs)
+        precisions[graph] = _precision(entry, graph, mpath)
+    return ModelSpec(root, manifest, configuration, flow_source, input_size, pose_std, graphs, precisions)
+
+
+def _precision(entry: dict, graph: Graph, where: Path) -> Precision:
+    """A graph entry's ``precision.numerics``; fp32 without a ``precision`` field."""
+    field = entry.get("precision", {"numerics": Precision.FP32.value})
+    value = field.get("numerics") if isinstance(field, dict) else None
+    try:
+        return Precision(value)
+    except ValueError:
+        known = ", ".join(p.value for p in Precision)
+        raise ModelError(f"{where}: graph '{graph.value}' has precision {value!r}, not one of {known}") from None

@@ -1,11 +1,23 @@
-"""onnxruntime execution providers chosen by a short name, with a logged fallback to the CPU."""
+"""onnxruntime execution providers chosen by a short name, with a logged fallback to the CPU, and the
+options each accelerator gets for a graph of a given precision.
+
+TensorRT builds an engine per graph at session creation (minutes for the full model); its engines and
+timing caches go to ``cache_dir() / "tensorrt"`` so that the second run loads them instead, and its fp16
+and int8 modes follow the graph's precision (an fp16 graph builds an fp16 engine, a QDQ int8 graph an
+engine from its own scales; fp32 stays fp32, the numbers the parity tests compare). OpenVINO caches its
+compiled models beside them. ``MVOFORMER_CACHE`` moves the cache (default ``~/.cache/mvoformer``).
+"""
 
 from __future__ import annotations
 
 import logging
+import os
 from enum import Enum
+from pathlib import Path
 
 import onnxruntime as ort
+
+from mvoformer.runtime.precision import Precision
 
 log = logging.getLogger("mvoformer")
 
@@ -53,6 +65,35 @@ def resolve_providers(device: Device | str) -> list[str]:
     return [PROVIDER[Device.CPU]]
 
 
+def cache_dir() -> Path:
+    """Where accelerators keep what they build (engines, compiled models) between runs."""
+    if os.environ.get("MVOFORMER_CACHE"):
+        return Path(os.environ["MVOFORMER_CACHE"])
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "mvoformer"
+
+
+def provider_options(providers: list[str], precision: Precision | str = Precision.FP32) -> list:
+    """``providers`` as onnxruntime takes them for one graph of ``precision``: (name, options) pairs for
+    the accelerators with options (see the module docstring), plain names for the others."""
+    precision = Precision(precision)
+    out: list = []
+    for name in providers:
+        if name == PROVIDER[Device.TENSORRT]:
+            engines = cache_dir() / "tensorrt"
+            engines.mkdir(parents=True, exist_ok=True)
+            out.append((name, {"trt_engine_cache_enable": "True", "trt_engine_cache_path": str(engines),
+                               "trt_timing_cache_enable": "True", "trt_timing_cache_path": str(engines),
+                               "trt_fp16_enable": str(precision is Precision.FP16),
+                               "trt_int8_enable": str(precision is Precision.INT8)}))
+        elif name == PROVIDER[Device.OPENVINO]:
+            compiled = cache_dir() / "openvino"
+            compiled.mkdir(parents=True, exist_ok=True)
+            out.append((name, {"cache_dir": str(compiled)}))
+        else:
+            out.append(name)
+    return out
+
+
 def session_options(threads: int | None) -> ort.SessionOptions:
     """One options object for every session of a pipeline: the sessions run one after another, so they
     share an explicit thread count instead of each sizing its own pool, and do not spin between runs."""
@@ -66,11 +107,13 @@ def session_options(threads: int | None) -> ort.SessionOptions:
     return opts
 
 
-def create_session(path: str, device: Device | str | list[str] = Device.AUTO, threads: int | None = None
-                   ) -> ort.InferenceSession:
-    """A session on ``device`` (a name, or a provider list already resolved by ``resolve_providers``)."""
+def create_session(path: str, device: Device | str | list[str] = Device.AUTO, threads: int | None = None,
+                   precision: Precision | str = Precision.FP32) -> ort.InferenceSession:
+    """A session on ``device`` (a name, or a provider list already resolved by ``resolve_providers``) for a
+    graph of ``precision`` (the accelerators' options, ``provider_options``)."""
     providers = device if isinstance(device, list) else resolve_providers(device)
-    session = ort.InferenceSession(str(path), sess_options=session_options(threads), providers=providers)
+    session = ort.InferenceSession(str(path), sess_options=session_options(threads),
+                                   providers=provider_options(providers, precision))
     used = session.get_providers()
     if providers[0] not in used:
         log.warning("%s could not be initialised for %s; running on %s", providers[0], path, used[0])

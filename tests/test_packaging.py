@@ -45,7 +45,7 @@ for name in mods + ['mvoformer.cli.run', 'mvoformer.cli.eval']:
 assert len(mods) > 20, mods
 new = {'camera', 'errors', 'version', 'graph_chain', 'stage', 'odometry', 'motion', 'motion.network',
        'motion.classical', 'motion.two_view', 'run', 'run.options', 'run.plan', 'run.inputs', 'run.outputs',
-       'run.loop', 'run.report', 'run.evaluate'}
+       'run.loop', 'run.report', 'run.evaluate', 'precision', 'motion.binding', 'machine'}
 assert {'mvoformer.runtime.' + m for m in new} <= set(mods), sorted(mods)
 print(len(mods))
 """

@@ -1,8 +1,10 @@
 """``manifest.json`` of a model directory, and the same facts in every graph's ``metadata_props``.
 
 Schema: ``runtime/contract.py`` (the runtime reads it with ``runtime/model_dir.py``). Each graph carries
-every manifest fact but ``graphs`` (which holds the graphs' own hashes) as JSON-encoded strings, plus
-``graph`` (its contract name), ``inputs`` and ``outputs``, so a single file still says what it is.
+every manifest fact but ``graphs`` (which holds the graphs' own hashes) and ``reduction`` (measurements
+made after the graphs were written, ``export/reduce.py``) as JSON-encoded strings, plus ``graph`` (its
+contract name), ``inputs``, ``outputs`` and ``precision`` (its numerics), so a single file still says what
+it is.
 """
 
 from __future__ import annotations
@@ -16,7 +18,10 @@ from mvoformer.models.checkpoint_format import config_to_dict
 from mvoformer.models.dinov3 import IMAGENET_MEAN, IMAGENET_STD, resize_policy
 from mvoformer.runtime.contract import (MANIFEST_FORMAT, MANIFEST_NAME, MANIFEST_VERSION, MOTION_FRAME, OPSET,
                                         Graph)
+from mvoformer.runtime.precision import Precision
 from mvoformer.runtime.version import package_version
+
+NOT_FACTS = ("graphs", "reduction")  # manifest entries that are not in the graphs' metadata
 
 
 def token_grid(models: ExportModels, height: int, width: int) -> tuple[int, int] | None:
@@ -59,15 +64,23 @@ def model_facts(models: ExportModels, height: int, width: int) -> dict[str, Any]
     }
 
 
-def graph_entry(file: str, sha256: str, inputs: dict[str, list[int]], outputs: dict[str, list[int]]) -> dict[str, Any]:
-    return {"file": file, "sha256": sha256, "inputs": dict(inputs), "outputs": dict(outputs)}
+def graph_entry(file: str, sha256: str, inputs: dict[str, list[int]], outputs: dict[str, list[int]],
+                precision: dict[str, Any] | None = None) -> dict[str, Any]:
+    """A manifest ``graphs`` entry; ``precision`` is ``{"numerics": ..., what was measured}`` (fp32 by default)."""
+    return {"file": file, "sha256": sha256, "inputs": dict(inputs), "outputs": dict(outputs),
+            "precision": precision or {"numerics": Precision.FP32.value}}
 
 
 def metadata_props(facts: dict[str, Any], graph: Graph, inputs: dict[str, list[int]],
-                   outputs: dict[str, list[int]]) -> dict[str, str]:
+                   outputs: dict[str, list[int]], precision: Precision = Precision.FP32) -> dict[str, str]:
     """The graph's ``metadata_props``: strings stay strings, everything else is JSON."""
-    props = {**facts, "graph": graph.value, "inputs": inputs, "outputs": outputs}
+    props = {**facts, "graph": graph.value, "inputs": inputs, "outputs": outputs, "precision": precision.value}
     return {k: v if isinstance(v, str) else json.dumps(v) for k, v in props.items()}
+
+
+def facts_of(manifest: dict[str, Any]) -> dict[str, Any]:
+    """The manifest entries every graph's metadata carries."""
+    return {k: v for k, v in manifest.items() if k not in NOT_FACTS}
 
 
 def facts_from_metadata(props: dict[str, str]) -> dict[str, Any]:
@@ -81,7 +94,9 @@ def facts_from_metadata(props: dict[str, str]) -> dict[str, Any]:
     return out
 
 
-def write_manifest(directory: Path, facts: dict[str, Any], graphs: dict[str, dict[str, Any]]) -> Path:
+def write_manifest(directory: Path, facts: dict[str, Any], graphs: dict[str, dict[str, Any]],
+                   reduction: dict[str, Any] | None = None) -> Path:
     path = Path(directory) / MANIFEST_NAME
-    path.write_text(json.dumps({**facts, "graphs": graphs}, indent=2) + "\n")
+    extra = {} if reduction is None else {"reduction": reduction}
+    path.write_text(json.dumps({**facts, "graphs": graphs, **extra}, indent=2) + "\n")
     return path

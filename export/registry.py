@@ -7,7 +7,8 @@ Sea-RAFT flow between them (a synthetic flow of the same motion for DIS models),
 layer of a 90-degree camera.
 
 ``TOLERANCES`` is the one tolerance table: the largest accepted ``Parity.rel`` (max abs error over the
-output's max abs value) of ONNX Runtime CPU against torch eager, per graph and output, float32.
+output's max abs value) of ONNX Runtime CPU against torch eager, per graph and output, float32;
+``REDUCED_TOLERANCES`` the same for a reduced-precision graph against its fp32 graph.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from mvoformer.export.sources import ExportModels
 from mvoformer.models.pipeline import torch_chain
 from mvoformer.runtime.camera import Intrinsics
 from mvoformer.runtime.contract import Configuration, FlowSource, Graph, graph_inputs, graph_outputs, required_graphs
+from mvoformer.runtime.precision import Precision
 from mvoformer.runtime.preprocess import intrinsics_layer
 
 # Relative to the output's scale (see the module docstring). Convolutions, matmuls and softmaxes sum in
@@ -39,6 +41,21 @@ TOLERANCES: dict[tuple[Graph, str], float] = {
     (Graph.DINO, "tokens"): 1e-4,
     (Graph.POSE_NETWORK, "motion"): 1e-4,
     (Graph.POSE_NETWORK, "uncertainty"): 1e-4,
+}
+# A reduced graph against its fp32 graph, on the calibration frames (every sample stacked into one Parity).
+# Set from measurements (docs/precision.md) with a margin; an int8 candidate beyond its tolerance is not
+# kept, an fp16 graph beyond it fails the export.
+REDUCED_TOLERANCES: dict[tuple[Precision, Graph, str], float] = {
+    (Precision.INT8, Graph.FLOW_FEATURES, "features"): 0.1,
+    (Precision.INT8, Graph.FLOW, "flow"): 0.1,
+    (Precision.INT8, Graph.DINO, "tokens"): 0.15,
+    (Precision.INT8, Graph.POSE_NETWORK, "motion"): 0.1,
+    (Precision.INT8, Graph.POSE_NETWORK, "uncertainty"): 0.1,
+    (Precision.FP16, Graph.FLOW_FEATURES, "features"): 1e-2,
+    (Precision.FP16, Graph.FLOW, "flow"): 1e-2,
+    (Precision.FP16, Graph.DINO, "tokens"): 1e-2,
+    (Precision.FP16, Graph.POSE_NETWORK, "motion"): 1e-2,
+    (Precision.FP16, Graph.POSE_NETWORK, "uncertainty"): 1e-2,
 }
 # Motions at the end of the chain (flow, tokens and decoder in turn, through mvoformer.runtime.Odometry)
 # against TorchPipeline: every graph's rounding reaches the decoder (measured: 1e-6).

@@ -16,10 +16,11 @@ from mvoformer.cli.export import DISPreset, SeaRAFTVariant, app
 from mvoformer.export.registry import example_intrinsics, textured_frames
 from mvoformer.models.dinov3 import VITS16PLUS, random_state_dict
 from mvoformer.models.sea_raft import SeaRAFTConfig, Variant, random_official_state_dict
-from mvoformer.runtime.contract import MANIFEST_NAME, Configuration, FlowSource
+from mvoformer.runtime.contract import MANIFEST_NAME, Configuration, FlowSource, Graph
 from mvoformer.runtime.dis_flow import PRESETS
 from mvoformer.runtime.model_dir import load_model_dir, sha256_file
 from mvoformer.runtime.odometry import Odometry
+from mvoformer.runtime.precision import Precision
 
 from tests.support.tiny_models import TINY_SIZE, tiny_model_dir, write_tiny_checkpoints
 
@@ -123,3 +124,42 @@ main()
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
     assert out.returncode == 0, out.stderr
     assert "--mvoformer" in out.stdout and "--sea-raft-variant" in out.stdout
+
+
+def test_cli_exports_checkpoints_at_a_reduced_precision_in_one_go(tmp_path, run):
+    from tests.support.clip import write_kitti_clip
+
+    ck = write_tiny_checkpoints(tmp_path / "ck", Configuration.FLOW_ONLY, FlowSource.DIS)
+    clip = write_kitti_clip(tmp_path / "clip", count=4)
+    out = tmp_path / "model"
+    result = run("--mvoformer", ck.mvoformer, "--flow-source", "dis", "--out", out, *SIZE, "--precision", "int8",
+                 "--no-speed-check", "--calibration-frames", clip, "--calibration-pairs", 2, "--threads", 2)
+    assert result.exit_code == 0, result.output + str(result.exception)
+    assert "decoder: int8 (Conv+Gemm+MatMul), motion rel" in result.output and "end to end over 2" in result.output
+    assert sorted(p.name for p in out.iterdir()) == ["decoder.onnx", MANIFEST_NAME]  # the fp32 staging is gone
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".model")]
+    assert load_model_dir(out).precisions == {Graph.POSE_NETWORK: Precision.INT8}
+
+
+def test_cli_reduces_an_exported_directory(tmp_path, run):
+    from tests.support.clip import write_kitti_clip
+
+    model = tiny_model_dir(tmp_path, Configuration.FLOW_ONLY, FlowSource.DIS)
+    clip = write_kitti_clip(tmp_path / "clip", count=4)
+    out = tmp_path / "fp16"
+    result = run("--from-model", model, "--precision", "fp16", "--out", out, "--calibration-frames", clip,
+                 "--calibration-pairs", 2)
+    assert result.exit_code == 0, result.output + str(result.exception)
+    assert "decoder: fp16, motion rel" in result.output
+    assert json.loads((out / MANIFEST_NAME).read_text())["graphs"]["decoder"]["precision"]["numerics"] == "fp16"
+
+
+def test_cli_precision_options_fail_in_one_line(tmp_path, run, checkpoints):
+    model = tiny_model_dir(tmp_path, Configuration.FLOW_ONLY, FlowSource.DIS)
+    one_line_error(run("--out", tmp_path / "a", "--precision", "int8"), "give --mvoformer", "or --from-model")
+    one_line_error(run("--mvoformer", checkpoints.mvoformer, "--from-model", model, "--out", tmp_path / "b"),
+                   "give --mvoformer")
+    one_line_error(run("--from-model", model, "--out", tmp_path / "c"), "--from-model needs --precision int8 or fp16")
+    one_line_error(run("--from-model", model, "--precision", "int8", "--out", tmp_path / "d",
+                       "--calibration-frames", tmp_path / "nowhere"), "--calibration-frames", "nowhere")
+    assert run("--from-model", model, "--precision", "bf16", "--out", tmp_path / "e").exit_code == 2

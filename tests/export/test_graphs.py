@@ -8,7 +8,7 @@ import json
 
 import onnx
 
-from mvoformer.export.manifest import facts_from_metadata
+from mvoformer.export.manifest import facts_from_metadata, facts_of
 from mvoformer.export.onnx_io import FORBIDDEN_OPS, read_metadata
 from mvoformer.export.registry import TOLERANCES, graph_specs, make_examples
 from mvoformer.runtime.contract import MANIFEST_NAME, OPSET, Configuration, graph_inputs, graph_outputs
@@ -79,13 +79,14 @@ def test_manifest_lists_contract_io_with_the_session_shapes_and_hashes(tiny):
 def test_each_graph_carries_the_manifest_facts_in_its_metadata(tiny):
     models, directory = tiny
     manifest = json.loads((directory / MANIFEST_NAME).read_text())
-    facts = {k: v for k, v in manifest.items() if k != "graphs"}
+    facts = facts_of(manifest)
     assert facts["opset"] == OPSET and facts["pose_std"] == [0.13, 0.13, 0.13, 0.013, 0.013, 0.013]
     assert facts["checkpoints"]["mvoformer"]["sha256"] == models.checkpoints["mvoformer"].sha256
     for name, entry in manifest["graphs"].items():
         meta = facts_from_metadata(read_metadata(directory / entry["file"]))
         assert meta.pop("graph") == name
         assert meta.pop("inputs") == entry["inputs"] and meta.pop("outputs") == entry["outputs"]
+        assert meta.pop("precision") == entry["precision"]["numerics"] == "fp32"
         assert meta == facts
 
 

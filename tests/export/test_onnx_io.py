@@ -78,7 +78,8 @@ def test_metadata_round_trips_through_a_saved_file(tmp_path):
     onnx_io.save(model, tmp_path / "g.onnx")
     props = onnx_io.read_metadata(tmp_path / "g.onnx")
     assert props["format"] == "mvoformer-model" and json.loads(props["pose_std"]) == [0.13, 0.013]
-    assert facts_from_metadata(props) == {**facts, "graph": "decoder", "inputs": {"x": [1]}, "outputs": {"y": [1]}}
+    assert facts_from_metadata(props) == {**facts, "graph": "decoder", "inputs": {"x": [1]}, "outputs": {"y": [1]},
+                                          "precision": "fp32"}
 
 
 def test_output_directory_rules(tmp_path):

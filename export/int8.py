@@ -11,6 +11,9 @@ The scheme (``SCHEME``, recorded in the manifest) and why:
   deviation from fp32 with 8-bit weights, 3.9 % with 7-bit ones, at the same speed.
 - Only the operator types asked for (``export.precision_plan``) are quantised; every other node (softmax,
   layer norms, the gathers and their coordinate arithmetic, elementwise ops) keeps fp32.
+- The layers at the graph's edges keep fp32 (``edge_layers``): the first learned layer on each path from
+  an input (the pose network's first convolution reads the flow, whose uint8 step over a range of tens of
+  pixels would be a third of a pixel) and the last before each output (the heads write the motion itself).
 
 ``quant_pre_process`` runs first (onnxruntime's basic graph optimisations: batch norms folded into their
 convolutions, MatMul + Add fused into Gemm), so that calibration sees the layers the kernels compute.
@@ -29,7 +32,8 @@ from onnxruntime.quantization import (CalibrationDataReader, CalibrationMethod, 
 from onnxruntime.quantization.shape_inference import quant_pre_process
 
 SCHEME = ("onnxruntime static quantisation, QDQ; int8 weights per output channel in 7 bits (reduce_range), "
-          "uint8 activations per tensor, MinMax calibration; other operators fp32")
+          "uint8 activations per tensor, MinMax calibration; the first and last learned layers and all other "
+          "operators fp32")
 
 
 class _Feeds(CalibrationDataReader):
@@ -40,15 +44,47 @@ class _Feeds(CalibrationDataReader):
         return next(self._next, None)
 
 
+LEARNED = frozenset({"Conv", "ConvTranspose", "Gemm", "MatMul"})
+
+
+def edge_layers(model: onnx.ModelProto, ops: Sequence[str]) -> list[str]:
+    """Names of the nodes of types ``ops`` with no learned layer between them and a graph input, or between
+    them and a graph output, on any path: the most learned layers on a path, not the fewest, so that a
+    residual stream (which reaches every block without passing a learned layer) does not make every
+    block an edge. ``model.graph.node`` is topologically sorted, as the ONNX standard requires."""
+    before: dict[str, int] = {}  # tensor -> most learned layers on a path from an input
+    first = set()
+    for node in model.graph.node:
+        depth = max((before.get(i, 0) for i in node.input if i), default=0)
+        if node.op_type in ops and depth == 0:
+            first.add(node.name)
+        for out in node.output:
+            before[out] = depth + (node.op_type in LEARNED)
+    after: dict[str, int] = {o.name: 0 for o in model.graph.output}  # tensor -> most learned layers to an output
+    last = set()
+    for node in reversed(model.graph.node):
+        reach = [after[o] for o in node.output if o in after]
+        if not reach:
+            continue
+        depth = max(reach)
+        if node.op_type in ops and depth == 0:
+            last.add(node.name)
+        for i in node.input:
+            after[i] = max(after.get(i, 0), depth + (node.op_type in LEARNED))
+    return sorted(first | last)
+
+
 def quantize(source: Path, target: Path, feeds: Sequence[dict[str, np.ndarray]], ops: Sequence[str]) -> None:
     """Quantise the graph ``source`` into ``target``, calibrated on ``feeds`` (its inputs on real frames).
     The quantiser imports every opset it knows (ai.onnx.ml, com.microsoft, ...); those no node uses go."""
     with tempfile.TemporaryDirectory(prefix="mvoformer-int8-") as tmp:
         prepared = Path(tmp) / "prepared.onnx"
         quant_pre_process(str(source), str(prepared), skip_symbolic_shape=True)
+        edges = edge_layers(onnx.load(str(prepared), load_external_data=False), ops)
         quantize_static(str(prepared), str(target), _Feeds(feeds), quant_format=QuantFormat.QDQ, per_channel=True,
                         reduce_range=True, activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8,
-                        op_types_to_quantize=list(ops), calibrate_method=CalibrationMethod.MinMax)
+                        op_types_to_quantize=list(ops), nodes_to_exclude=edges,
+                        calibrate_method=CalibrationMethod.MinMax)
     model = onnx.load(str(target))
     used = {n.domain for n in model.graph.node}
     kept = [o for o in model.opset_import if o.domain in used or o.domain in ("", "ai.onnx")]

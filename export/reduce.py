@@ -36,7 +36,7 @@ from mvoformer.export.exporter import ExportError, check_output_dir, install_mod
 from mvoformer.export.graph_speed import Speed, compare
 from mvoformer.export.parity import Parity, parity
 from mvoformer.export.precision_plan import FP16_KEEP_OPS, INT8_CANDIDATES, MIN_SPEEDUP
-from mvoformer.export.registry import REDUCED_TOLERANCES
+from mvoformer.export.registry import REDUCED_PIPELINE_TOLERANCE, REDUCED_TOLERANCES
 from mvoformer.runtime.contract import Graph
 from mvoformer.runtime.machine import cpu_flags, cpu_model
 from mvoformer.runtime.model_dir import ModelSpec, load_model_dir, sha256_file
@@ -108,7 +108,7 @@ def reduce_model_dir(source: str | Path, out: str | Path, precision: Precision |
             reduction = {"precision": precision.value,
                          "scheme": int8.SCHEME if precision is Precision.INT8 else FP16_SCHEME,
                          "calibration": cal.source, "speed_check": speed_check and precision is Precision.INT8,
-                         "end_to_end": _end_to_end(spec, evaluated, cal, threads),
+                         "end_to_end": _end_to_end(spec, evaluated, cal, threads, precision),
                          "machine": {"cpu_model": cpu_model(), "cpu_flags": cpu_flags(), "threads": threads},
                          "source_model": {"dir": str(source), "graphs": {g.value: spec.manifest["graphs"][g.value]["sha256"]
                                                                           for g in spec.graphs}}}
@@ -182,7 +182,8 @@ def _deviation(path: Path, graph: Graph, cal: CalibrationSet, threads: int | Non
             for i, name in enumerate(names)}
 
 
-def _end_to_end(spec: ModelSpec, evaluated: dict[Graph, Path], cal: CalibrationSet, threads: int | None) -> dict:
+def _end_to_end(spec: ModelSpec, evaluated: dict[Graph, Path], cal: CalibrationSet, threads: int | None,
+                precision: Precision) -> dict:
     """The calibration pairs through the chain of reduced graphs: motions against the fp32 chain's."""
     numbers = dataclasses.replace(spec, graphs=evaluated, precisions={g: Precision.FP32 for g in evaluated})
     folder = cal.source["folder"]
@@ -190,7 +191,10 @@ def _end_to_end(spec: ModelSpec, evaluated: dict[Graph, Path], cal: CalibrationS
     got = np.concatenate([o["motion"] for o in chained.outputs[Graph.POSE_NETWORK]])  # (P, 6)
     want = np.concatenate([o["motion"] for o in cal.outputs[Graph.POSE_NETWORK]])
     rotation = np.degrees(np.linalg.norm(got[:, 3:] - want[:, 3:], axis=1))
-    return {"pairs": int(len(got)), "motion": parity(got, want).as_dict(),
+    motion = parity(got, want)
+    tolerance = REDUCED_PIPELINE_TOLERANCE[precision]
+    return {"pairs": int(len(got)), "motion": motion.as_dict(), "tolerance": tolerance,
+            "within_tolerance": motion.within(tolerance),
             "translation": parity(got[:, :3], want[:, :3]).as_dict(),
             "rotation": parity(got[:, 3:], want[:, 3:]).as_dict(),
             "rotation_difference_deg": {"max": float(rotation.max()), "mean": float(rotation.mean())}}

@@ -42,14 +42,19 @@ TOLERANCES: dict[tuple[Graph, str], float] = {
     (Graph.POSE_NETWORK, "motion"): 1e-4,
     (Graph.POSE_NETWORK, "uncertainty"): 1e-4,
 }
-# A reduced graph against its fp32 graph, on the calibration frames (every sample stacked into one Parity).
-# Set from measurements (docs/precision.md) with a margin; an int8 candidate beyond its tolerance is not
-# kept, an fp16 graph beyond it fails the export.
+# A reduced graph against its fp32 graph, on the calibration frames (every sample stacked into one Parity),
+# and the chain of reduced graphs against the fp32 chain (motions). Measured (docs/precision.md), int8:
+# random weights, tiny: features 1.7e-2, flow 5.3e-2, tokens 6.6e-2, motion 9.3e-2, uncertainty 4.4e-2,
+# chained motion 0.11; random weights, 480x640: features 4.6e-2, flow 3.4e-2, tokens 0.11; the trained
+# default model's pose network 3.3e-2. fp16 (emulated): at most 5.4e-3 (tiny tokens), 4.4e-3 at 480x640.
+# Each tolerance is about 1.5x the largest measured: it catches a broken reduction (a wrong scale, a
+# coordinate in fp16, an overflow) without pretending to bound accuracy, which the accuracy benchmark
+# measures (ATE change). An int8 candidate beyond its tolerance is not kept; an fp16 graph beyond it fails.
 REDUCED_TOLERANCES: dict[tuple[Precision, Graph, str], float] = {
     (Precision.INT8, Graph.FLOW_FEATURES, "features"): 0.1,
     (Precision.INT8, Graph.FLOW, "flow"): 0.1,
     (Precision.INT8, Graph.DINO, "tokens"): 0.15,
-    (Precision.INT8, Graph.POSE_NETWORK, "motion"): 0.1,
+    (Precision.INT8, Graph.POSE_NETWORK, "motion"): 0.15,
     (Precision.INT8, Graph.POSE_NETWORK, "uncertainty"): 0.1,
     (Precision.FP16, Graph.FLOW_FEATURES, "features"): 1e-2,
     (Precision.FP16, Graph.FLOW, "flow"): 1e-2,
@@ -57,6 +62,7 @@ REDUCED_TOLERANCES: dict[tuple[Precision, Graph, str], float] = {
     (Precision.FP16, Graph.POSE_NETWORK, "motion"): 1e-2,
     (Precision.FP16, Graph.POSE_NETWORK, "uncertainty"): 1e-2,
 }
+REDUCED_PIPELINE_TOLERANCE: dict[Precision, float] = {Precision.INT8: 0.2, Precision.FP16: 1e-2}
 # Motions at the end of the chain (flow, tokens and decoder in turn, through mvoformer.runtime.Odometry)
 # against TorchPipeline: every graph's rounding reaches the decoder (measured: 1e-6).
 PIPELINE_MOTION_TOLERANCE = 1e-4

@@ -20,7 +20,7 @@ from mvoformer.export.onnx_io import check_ops, read_metadata
 from mvoformer.export.parity import parity
 from mvoformer.export.precision_plan import INT8_CANDIDATES, MIN_SPEEDUP
 from mvoformer.export.reduce import Candidate, _choose, reduce_model_dir
-from mvoformer.export.registry import REDUCED_TOLERANCES, graph_specs
+from mvoformer.export.registry import REDUCED_PIPELINE_TOLERANCE, REDUCED_TOLERANCES, graph_specs
 from mvoformer.runtime.contract import MANIFEST_NAME, OPSET, Configuration, FlowSource, Graph
 from mvoformer.runtime.model_dir import ModelError, load_model_dir, sha256_file
 from mvoformer.runtime.odometry import Odometry
@@ -94,7 +94,8 @@ def test_the_manifest_records_precision_deviation_calibration_and_the_fp32_sourc
     assert reduction["calibration"]["folder"] == str(clip) and reduction["calibration"]["layout"] == "kitti"
     assert len(reduction["calibration"]["pairs"]) == PAIRS and len(reduction["calibration"]["sha256"]) == 64
     assert reduction["machine"]["cpu_flags"] is not None and reduction["end_to_end"]["pairs"] == PAIRS
-    assert reduction["end_to_end"]["motion"]["rel"] <= REDUCED_TOLERANCES[(Precision.INT8, Graph.POSE_NETWORK, "motion")]
+    assert 0 < reduction["end_to_end"]["motion"]["rel"] <= REDUCED_PIPELINE_TOLERANCE[Precision.INT8]
+    assert reduction["end_to_end"]["within_tolerance"] is True
     for name, entry in manifest["graphs"].items():
         graph = Graph(name)
         record = entry["precision"]
@@ -122,6 +123,7 @@ def test_fp16_keeps_float32_io_and_the_gather_coordinates_in_fp32(fp16_full):
     floors = [n for n in model.graph.node if n.op_type == "Floor"]
     assert floors and all(types[n.input[0]] == float32 for n in floors)  # sampling positions never in fp16
     assert any(t == onnx.TensorProto.FLOAT16 for t in types.values())
+    assert report.reduction["end_to_end"]["motion"]["rel"] <= REDUCED_PIPELINE_TOLERANCE[Precision.FP16]
     assert report.reduction["end_to_end"]["rotation_difference_deg"]["max"] < 0.01
 
 
@@ -174,3 +176,20 @@ def test_what_cannot_be_reduced_is_refused_in_one_line(int8_full, tiny_dis, clip
 
     with pytest.raises(CalibrationError, match="--calibration-frames .*not a known layout"):
         reduce_model_dir(tiny_dis[1], tmp_path / "c", Precision.INT8, tmp_path)
+
+
+def test_the_edge_layers_are_the_first_and_last_on_every_path_residual_streams_included():
+    """x -> conv1 -> relu -> conv2 -> add(relu) -> conv3 -> y, and conv4 on x alone to a second output: conv2
+    sits behind conv1 and before conv3 on every path, though the residual add bypasses it."""
+    from onnx import TensorProto, helper
+
+    from mvoformer.export.int8 import edge_layers
+
+    w = [helper.make_tensor(f"w{i}", TensorProto.FLOAT, [1, 1, 1, 1], [1.0]) for i in range(5)]
+    nodes = [helper.make_node("Conv", ["x", "w1"], ["a"], name="conv1"), helper.make_node("Relu", ["a"], ["b"], name="relu"),
+             helper.make_node("Conv", ["b", "w2"], ["c"], name="conv2"), helper.make_node("Add", ["c", "b"], ["d"], name="add"),
+             helper.make_node("Conv", ["d", "w3"], ["y"], name="conv3"), helper.make_node("Conv", ["x", "w4"], ["z"], name="conv4")]
+    vi = lambda n: helper.make_tensor_value_info(n, TensorProto.FLOAT, [1, 1, 4, 4])  # noqa: E731
+    model = helper.make_model(helper.make_graph(nodes, "g", [vi("x")], [vi("y"), vi("z")], w))
+    assert edge_layers(model, ("Conv",)) == ["conv1", "conv3", "conv4"]
+    assert edge_layers(model, ("Relu",)) == []  # behind conv1 and before conv2/conv3

@@ -2,6 +2,8 @@
 
 One ``step`` = one ``Odometry.track`` call (preprocessing, the per-frame graphs of the new frame, the flow
 and pose-network graphs of the pair, pose chaining); its per-graph seconds are read from ``Odometry.times``.
+No back end (``backend="none"``): the network's speed is measured, as the official loop runs it (the
+bundle adjustment would also hold frames back, so a step would not return its own pose).
 numpy, OpenCV and onnxruntime only: run as a module it is the ORT memory probe, a child process that never
 imports torch (as a user's runtime process):
 
@@ -34,7 +36,8 @@ class Step:
 
 class OrtSide:
     def __init__(self, model_dir: str | Path, clip: Clip, device: str, threads: int) -> None:
-        self.vo = Odometry(model_dir, intrinsics=clip.intrinsics, device=device, threads=threads, bgr=clip.bgr)
+        self.vo = Odometry(model_dir, intrinsics=clip.intrinsics, device=device, threads=threads, bgr=clip.bgr,
+                           backend="none")
 
     @property
     def providers(self) -> list[str]:

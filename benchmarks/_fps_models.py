@@ -198,3 +198,4 @@ def onnx_initializer_counts(graphs: dict) -> dict[str, int]:
         counts[getattr(graph, "value", str(graph))] = total
         del model
     return counts
+

@@ -6,6 +6,8 @@ import os
 
 import numpy as np
 
+from benchmarks import _fps_precision as precision
+
 # Row labels: what each stage does per pair, so the two sides read side by side.
 ORT_LABELS = {
     "preprocess": "preprocess (1 frame)",
@@ -14,6 +16,7 @@ ORT_LABELS = {
     "dis_flow": "DIS flow (OpenCV)",
     "dino": "dino graph (1 frame)",
     "decoder": "pose network graph (decoder.onnx)",
+    "backend": "back end (none: the network alone)",
     "overhead": "runtime overhead (chain, copies)",
 }
 TORCH_LABELS = {
@@ -106,8 +109,10 @@ def markdown(record: dict) -> str:
         lines.append("")
         lines.append(f"Motions ORT vs torch over {p['pairs']} pairs: max abs difference {p['max_abs']:.2e} "
                      f"(rel {p['rel']:.1e}, tolerance {p['tolerance']:.0e}): {'equal' if p['equal'] else 'NOT EQUAL'}.")
+    lines += precision.markdown(record)
     lines += ["", "| side | stage | median ms | p90 ms | share |", "|---|---|---|---|---|"]
-    for side, summary, labels in (("ORT", ort, ORT_LABELS), ("torch", tch, TORCH_LABELS)):
+    reduced = [(f"ORT {name}", r["ort"], ORT_LABELS) for name, r in (record.get("precisions") or {}).items()]
+    for side, summary, labels in (("ORT", ort, ORT_LABELS), *reduced, ("torch", tch, TORCH_LABELS)):
         if summary is None:
             continue
         e2e = summary["end_to_end"]["median_ms"]

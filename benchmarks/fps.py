@@ -13,6 +13,11 @@ ORT on block 1, ...), both on the same pairs, so load that comes and goes on a s
 Both use ``--threads`` (torch.set_num_threads, ORT intra-op threads). Peak RSS per side comes from child
 processes (``getrusage``) that load one side only and run a few pairs: the ORT one never imports torch.
 
+``--precision fp32,int8`` (``fp16`` with a GPU ``--device``) adds an ORT side per reduced precision, made
+from the fp32 model directory by ``mvo-export --from-model`` and cached beside it (``_reduced``,
+``_fps_precision``): int8
+as mvo-export keeps it on this CPU (graphs where int8 measured faster), or every graph with ``--int8-all``.
+
 Without ``--model``, random-weight checkpoints in the official layouts (MVOFormer full with DINOv3
 ViT-S+/16 inside, Sea-RAFT ``--sea-raft-variant``) are written and exported once into a cache
 (``_fps_models``); with ``--model DIR`` the torch side needs the checkpoints DIR was exported from.
@@ -20,6 +25,7 @@ ViT-S+/16 inside, Sea-RAFT ``--sea-raft-variant``) are written and exported once
     python -m benchmarks.fps                                   # random weights, 480x640, KITTI clip
     python -m benchmarks.fps --model models/mvoformer --mvoformer MVOFormer.pth --sea-raft S.pth
     python -m benchmarks.fps --tiny --pairs 3 --warmup 1 --json /tmp/fps.json   # a smoke run
+    python -m benchmarks.fps --precision fp32,int8                           # the precision rows
 """
 
 from __future__ import annotations
@@ -40,14 +46,17 @@ import typer
 from mvoformer.runtime.camera import Intrinsics
 from mvoformer.runtime.errors import one_line_errors
 from mvoformer.runtime.model_dir import load_model_dir
+from mvoformer.runtime.precision import Precision
 from mvoformer.runtime.preprocess import Preprocessor
 
 from benchmarks import _fps_frames as frames_mod
 from benchmarks import _fps_models as models_mod
+from benchmarks import _fps_precision as precision_mod
 from benchmarks import _fps_report as report
 from benchmarks._common import ROOT, git_commit, provenance
 from benchmarks._fps_ort import OrtSide, peak_rss_mb
 from benchmarks._fps_profile import profile_graphs
+from benchmarks._reduced import reduced_model
 
 RESULTS = ROOT / "benchmarks" / "results"
 TARGET_SPEEDUP = 1.5  # issue 6: ORT >= 1.5x faster per frame than the official-style torch pipeline
@@ -77,6 +86,8 @@ class FpsOptions:
     rebuild: bool = False
     seed: int = 0
     omp_wait_policy: str = "passive"
+    precision: str = "fp32"  # comma list; fp32 is always measured
+    int8_all: bool = False
 
 
 def log(message: str) -> None:
@@ -87,6 +98,7 @@ def run_benchmark(opts: FpsOptions) -> dict:
     """Measure both sides; returns the record (see the module docstring)."""
     if opts.pairs < 1 or opts.warmup < 0 or opts.block < 1 or opts.threads < 1:
         raise ValueError("--pairs, --block and --threads must be >= 1 and --warmup >= 0")
+    precisions = precision_mod.parse(opts.precision, opts.device)
     load_start = report.load_average()
     commit = git_commit()  # the code measured; the lead may commit while a run goes on
     notes = [SHARED_NOTE]
@@ -101,6 +113,8 @@ def run_benchmark(opts: FpsOptions) -> dict:
         sources = None if opts.mvoformer is None else models_mod.Sources(
             opts.mvoformer, opts.sea_raft, opts.dinov3, opts.sea_raft_variant if opts.sea_raft else None)
     spec = load_model_dir(model_dir)
+    reduced = {p: reduced_model(Path(model_dir), p.value, opts.int8_all, opts.threads, Path(model_dir).parent, log)
+               for p in precisions[1:]}
     source = opts.frames or frames_mod.default_source()
     clip = frames_mod.load_clip(source, opts.warmup + opts.pairs + 1, spec.input_size, opts.seed)
     log(f"frames: {clip.name}; model: {model_dir}")
@@ -114,11 +128,14 @@ def run_benchmark(opts: FpsOptions) -> dict:
     else:
         torch_side, torch_params = _torch_side(sources, clip, spec.input_size, opts.threads)
     ort_side = OrtSide(model_dir, clip, opts.device, opts.threads)
+    sides = {"ort": ort_side, **{precision_mod.side(p): OrtSide(d, clip, opts.device, opts.threads)
+                                 for p, d in reduced.items()}}
     if torch_side is not None:
         _check_same_input(ort_side, torch_side, clip.frames[0])
+        sides["torch"] = torch_side
 
     load_timed = report.load_average()
-    steps, motions, order = measure(ort_side, torch_side, clip.frames, opts.warmup, opts.pairs, opts.block)
+    steps, motions, order = measure(sides, clip.frames, opts.warmup, opts.pairs, opts.block)
     load_after = report.load_average()
     record = _record(opts, spec, clip, source, random_model, ort_side, steps, order, notes)
     if record["commit"] != commit:
@@ -129,12 +146,15 @@ def run_benchmark(opts: FpsOptions) -> dict:
     record["machine"]["load_average"] = {"start": load_start, "timed": load_timed, "end_of_timing": load_after}
     record["parameters"] = {"torch": torch_params, "onnx_initializers": models_mod.onnx_initializer_counts(spec.graphs)}
     record["comparison"] = _compare(record, motions, torch_side is not None)
+    record["precisions"] = {p.value: precision_mod.summary(p, record, report.side_summary(
+        steps[precision_mod.side(p)], report.ORT_LABELS, with_overhead=True), motions, d) for p, d in reduced.items()}
     record["memory"] = {"main_process_peak_mb": peak_rss_mb(), "probes": {}}
     if opts.probes:
         record["memory"]["probes"] = _probes(model_dir, sources if torch_side is not None else None, clip, opts,
-                                             spec.input_size)
+                                             spec.input_size, reduced)
     if opts.profile:
         record["profile"] = _profile(spec, clip, opts)
+        record["precision_profiles"] = {p.value: _profile(load_model_dir(d), clip, opts) for p, d in reduced.items()}
     return record
 
 
@@ -157,9 +177,9 @@ def _omp_wait_policy(policy: str, notes: list[str]) -> str | None:
     return os.environ["OMP_WAIT_POLICY"]
 
 
-def measure(ort_side, torch_side, frames, warmup: int, pairs: int, block: int):
-    """Warm-up, then timed blocks ABBA. Returns (steps per side, motions per side, block order)."""
-    sides = {"ort": ort_side} if torch_side is None else {"ort": ort_side, "torch": torch_side}
+def measure(sides: dict, frames, warmup: int, pairs: int, block: int):
+    """Warm-up, then timed blocks ABBA over ``sides`` (name -> side; the order reverses every block).
+    Returns (steps per side, motions per side, block order)."""
     motions = {name: [] for name in sides}
     for name, side in sides.items():  # frame 0 (no pair yet) and the warm-up pairs, untimed
         for frame in frames[:warmup + 1]:
@@ -252,7 +272,7 @@ def _compare(record: dict, motions: dict, with_torch: bool) -> dict | None:
     return out
 
 
-def _probes(model_dir: Path, sources, clip, opts: FpsOptions, input_size) -> dict:
+def _probes(model_dir: Path, sources, clip, opts: FpsOptions, input_size, reduced: dict) -> dict:
     """Peak RSS of one side alone, each in a child process (see the module docstring)."""
     import subprocess
 
@@ -260,8 +280,9 @@ def _probes(model_dir: Path, sources, clip, opts: FpsOptions, input_size) -> dic
     with tempfile.TemporaryDirectory(prefix="mvoformer-fps-") as tmp:
         frames = Path(tmp) / "frames.npz"
         clip.save(frames, min(PROBE_PAIRS + 1, len(clip.frames)))
-        cmds = {"ort": [sys.executable, "-m", "benchmarks._fps_ort", str(model_dir), str(frames),
-                        "--threads", str(opts.threads), "--device", opts.device]}
+        cmds = {precision_mod.side(p): [sys.executable, "-m", "benchmarks._fps_ort", str(d), str(frames),
+                                        "--threads", str(opts.threads), "--device", opts.device]
+                for p, d in {Precision.FP32: model_dir, **reduced}.items()}
         if sources is not None:
             (Path(tmp) / "sources.json").write_text(json.dumps(sources.as_dict()))
             cmds["torch"] = [sys.executable, "-m", "benchmarks._fps_torch", str(Path(tmp) / "sources.json"),
@@ -331,10 +352,15 @@ def main_command(
     seed: int = typer.Option(0, "--seed", help="Seed of the random weights (and of synthetic frames)."),
     omp_wait_policy: str = typer.Option("passive", "--omp-wait-policy", help="torch's OpenMP threads between "
                                         "ops: passive (as the ORT sessions), active, or unset (environment)."),
+    precision: str = typer.Option("fp32", "--precision", help="ORT precisions, comma list: fp32, int8 (CPU), "
+                                  "fp16 (--device cuda|tensorrt); each reduced one is exported from the fp32 model."),
+    int8_all: bool = typer.Option(False, "--int8-all", help="int8 in every graph (mvo-export --no-speed-check), "
+                                  "not only where it measured faster on this CPU."),
 ) -> None:
     """Benchmark, print the markdown table and write the JSON record."""
     opts = FpsOptions(model, mvoformer, sea_raft, dinov3, sea_raft_variant, pairs, warmup, block, threads, device,
-                      frames, skip_torch, tiny, profile, probes, cache_dir, rebuild, seed, omp_wait_policy)
+                      frames, skip_torch, tiny, profile, probes, cache_dir, rebuild, seed, omp_wait_policy,
+                      precision, int8_all)
     t0 = time.perf_counter()
     record = run_benchmark(opts)
     record["wall_seconds"] = round(time.perf_counter() - t0, 1)

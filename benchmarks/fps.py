@@ -14,7 +14,7 @@ Both use ``--threads`` (torch.set_num_threads, ORT intra-op threads). Peak RSS p
 processes (``getrusage``) that load one side only and run a few pairs: the ORT one never imports torch.
 
 ``--precision fp32,int8`` (``fp16`` with a GPU ``--device``) adds an ORT side per reduced precision, made
-from the fp32 model directory by ``mvo-export --from-model`` and cached beside it (``_reduced``,
+from the fp32 model directory by ``mvo-export --from-model`` and cached (``--cache-dir``/reduced; ``_reduced``,
 ``_fps_precision``): int8
 as mvo-export keeps it on this CPU (graphs where int8 measured faster), or every graph with ``--int8-all``.
 
@@ -113,7 +113,8 @@ def run_benchmark(opts: FpsOptions) -> dict:
         sources = None if opts.mvoformer is None else models_mod.Sources(
             opts.mvoformer, opts.sea_raft, opts.dinov3, opts.sea_raft_variant if opts.sea_raft else None)
     spec = load_model_dir(model_dir)
-    reduced = {p: reduced_model(Path(model_dir), p.value, opts.int8_all, opts.threads, Path(model_dir).parent, log)
+    reduced_cache = (opts.cache_dir or models_mod.default_cache_root()) / "reduced"
+    reduced = {p: reduced_model(Path(model_dir), p.value, opts.int8_all, opts.threads, reduced_cache, log)
                for p in precisions[1:]}
     source = opts.frames or frames_mod.default_source()
     clip = frames_mod.load_clip(source, opts.warmup + opts.pairs + 1, spec.input_size, opts.seed)

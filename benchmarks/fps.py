@@ -49,6 +49,7 @@ from mvoformer.runtime.model_dir import load_model_dir
 from mvoformer.runtime.precision import Precision
 from mvoformer.runtime.preprocess import Preprocessor
 
+from benchmarks import _fps_backend as backend_mod
 from benchmarks import _fps_frames as frames_mod
 from benchmarks import _fps_models as models_mod
 from benchmarks import _fps_precision as precision_mod
@@ -88,6 +89,7 @@ class FpsOptions:
     omp_wait_policy: str = "passive"
     precision: str = "fp32"  # comma list; fp32 is always measured
     int8_all: bool = False
+    backend_cost: bool = True
 
 
 def log(message: str) -> None:
@@ -156,6 +158,9 @@ def run_benchmark(opts: FpsOptions) -> dict:
     if opts.profile:
         record["profile"] = _profile(spec, clip, opts)
         record["precision_profiles"] = {p.value: _profile(load_model_dir(d), clip, opts) for p, d in reduced.items()}
+    if opts.backend_cost:
+        log("the back end's cost: the default model on the sample clip, --backend none against ba")
+        record["backend_cost"] = backend_mod.measure(threads=opts.threads)
     return record
 
 
@@ -357,11 +362,13 @@ def main_command(
                                   "fp16 (--device cuda|tensorrt); each reduced one is exported from the fp32 model."),
     int8_all: bool = typer.Option(False, "--int8-all", help="int8 in every graph (mvo-export --no-speed-check), "
                                   "not only where it measured faster on this CPU."),
+    backend_cost: bool = typer.Option(True, "--backend-cost/--no-backend-cost", help="Also time the geometric back "
+                                      "end on the default model (240x320, the sample clip)."),
 ) -> None:
     """Benchmark, print the markdown table and write the JSON record."""
     opts = FpsOptions(model, mvoformer, sea_raft, dinov3, sea_raft_variant, pairs, warmup, block, threads, device,
                       frames, skip_torch, tiny, profile, probes, cache_dir, rebuild, seed, omp_wait_policy,
-                      precision, int8_all)
+                      precision, int8_all, backend_cost)
     t0 = time.perf_counter()
     record = run_benchmark(opts)
     record["wall_seconds"] = round(time.perf_counter() - t0, 1)
@@ -373,6 +380,8 @@ def main_command(
     typer.echo(record["markdown"])
     if record.get("profile"):
         typer.echo("\nORT profile (kernel time per run, top operator types):\n" + profile_lines(record["profile"]))
+    if record.get("backend_cost"):
+        typer.echo("\nThe geometric back end:\n" + backend_mod.markdown(record["backend_cost"]))
     typer.echo(f"\nrecord: {out}")
 
 

@@ -24,13 +24,13 @@ from typing import Optional
 
 import typer
 
+from mvoformer.cli.common import VERSION_OPTION, Command, command_app, run_app, torch_extra
 from mvoformer.runtime.contract import Configuration, FlowSource
 from mvoformer.runtime.dis_flow import DISPreset
 from mvoformer.runtime.errors import InputError, fail, one_line_errors
 from mvoformer.runtime.precision import Precision
 
-app = typer.Typer(add_completion=False, pretty_exceptions_show_locals=False,
-                  help="Export MVOFormer checkpoints to an ONNX model directory for mvo-run.")
+app = command_app("Export MVOFormer checkpoints to an ONNX model directory for mvo-run.")
 
 
 class SeaRAFTVariant(str, Enum):
@@ -41,7 +41,7 @@ class SeaRAFTVariant(str, Enum):
     L = "L"
 
 
-@app.command()
+@app.command(cls=Command, name="mvo-export")
 @one_line_errors
 def export(
     mvoformer: Optional[Path] = typer.Option(None, "--mvoformer", help="MVOFormer.pth, stage_1_model.pth or a "
@@ -74,11 +74,13 @@ def export(
     speed_check: bool = typer.Option(True, "--speed-check/--no-speed-check", help="int8: keep a graph int8 only "
                                      "where it runs faster than fp32 on this CPU (off: for another CPU)."),
     threads: Optional[int] = typer.Option(None, "--threads", help="onnxruntime threads for calibration and timing."),
+    version: bool = VERSION_OPTION,
 ) -> None:
     """Export the flow_features, flow, dino and decoder graphs the configuration needs, and manifest.json."""
-    from mvoformer.export.exporter import ParityError, check_output_dir, check_size, export_model_dir
-    from mvoformer.export.reduce import reduce_model_dir
-    from mvoformer.export.sources import load_sources
+    with torch_extra("mvo-export"):
+        from mvoformer.export.exporter import ParityError, check_output_dir, check_size, export_model_dir
+        from mvoformer.export.reduce import reduce_model_dir
+        from mvoformer.export.sources import load_sources
 
     if (mvoformer is None) == (from_model is None):
         raise InputError("give --mvoformer (checkpoints to export) or --from-model (an exported fp32 directory)")
@@ -100,6 +102,8 @@ def export(
         return
     # Cheap checks first: loading full-size checkpoints takes seconds.
     check_size(height, width)
+    _check_sources_stay(out, {"the --mvoformer file": mvoformer, "the --sea-raft file": sea_raft,
+                              "the --dinov3 file": dinov3})
     models = load_sources(mvoformer, sea_raft, dinov3, None if sea_raft_variant is None else sea_raft_variant.value,
                           flow_source, configuration, None if dis_preset is None else dis_preset.value)
     for note in models.notes:
@@ -127,13 +131,26 @@ def _print_reduced(result) -> None:
     typer.echo(f"  {describe(result)}")
 
 
+def _check_sources_stay(out: Path, sources: dict[str, Optional[Path]]) -> None:
+    """--force replaces the manifest and graph files of --out: none of them may be a checkpoint the export reads."""
+    from mvoformer.runtime.contract import GRAPH_FILES, MANIFEST_NAME
+    from mvoformer.runtime.errors import InputError
+    from mvoformer.runtime.output_paths import ReadFiles
+
+    read = ReadFiles({what: [path] for what, path in sources.items() if path is not None})
+    for name in (MANIFEST_NAME, *GRAPH_FILES.values()):
+        what = read.find(out / name)
+        if what is not None:
+            raise InputError(f"--out {out}: exporting replaces its {name}, which is {what}")
+
+
 def _print_graph(report) -> None:
     checks = "; ".join(f"{name} {p.describe()}" for name, p in report.parity.items()) or "not verified"
     typer.echo(f"  {report.path.name:<20} {report.bytes / 1e6:8.2f} MB  {report.seconds:6.1f} s  {checks}")
 
 
 def main() -> None:
-    app()
+    run_app(app)
 
 
 if __name__ == "__main__":

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from mvoformer.runtime.camera import Intrinsics
+from mvoformer.runtime.limits import check_threads
 from mvoformer.runtime.model_dir import ModelSpec, load_model_dir
 from mvoformer.runtime.motion import MotionSource, StageTimes
 from mvoformer.runtime.motion.network import NetworkMotion
@@ -36,6 +37,8 @@ class Pose:
     matrix: np.ndarray  # (4, 4) camera-to-world, camera convention (x right, y down, z forward)
     motion: np.ndarray | None  # (6,) the source's raw motion of this frame in the previous one (NED, after
     # pose_std); None for the first frame
+    record: FrameRecord | None = None  # what the pose was computed from: the preprocessed frame, its camera,
+    # the pair's flow (for viewers and overlays)
 
 
 class Odometry:
@@ -60,6 +63,7 @@ class Odometry:
                  motion: MotionSource | None = None, backend: Backend | str | TrajectoryStage = Backend.BA):
         if motion is not None and model_dir is not None:
             raise ValueError("Odometry: give a model directory or a motion source, not both")
+        check_threads(threads, "threads")
         if motion is None:
             spec = model_dir if isinstance(model_dir, ModelSpec) else load_model_dir(model_dir)
             motion = NetworkMotion(spec, device, threads)
@@ -89,12 +93,22 @@ class Odometry:
         self.stage.reset()
         self.frames = 0
 
-    def track(self, frame: np.ndarray, timestamp: float | None = None, step_length: float | None = None) -> list[Pose]:
-        """Add one decoded frame; returns the poses now final, in frame order. ``step_length`` (scale mode
-        ``gt``) is the length the translation of this frame's step is rescaled to."""
+    def check_frame(self, frame: np.ndarray) -> None:
+        """Preprocess ``frame`` as `track` would, without tracking it: what this odometry cannot take (its
+        intrinsics, its distortion, its type or channels, a size other than the stream's) raises here, so
+        a caller can learn it before opening any output."""
+        self._preprocessor(frame)(frame, self.bgr)
+
+    def _preprocessor(self, frame: np.ndarray) -> Preprocessor:
         if self.preprocess is None:
             self.preprocess = Preprocessor(frame.shape[:2], self.motion.input_size, self.intrinsics,
                                            self.distortion, self.resize)
+        return self.preprocess
+
+    def track(self, frame: np.ndarray, timestamp: float | None = None, step_length: float | None = None) -> list[Pose]:
+        """Add one decoded frame; returns the poses now final, in frame order. ``step_length`` (scale mode
+        ``gt``) is the length the translation of this frame's step is rescaled to."""
+        self._preprocessor(frame)
         with self.times.timed("preprocess"):
             image = self.preprocess(frame, self.bgr)  # (1, 3, H, W)
         cur = self.motion.encode(image)
@@ -119,5 +133,5 @@ class Odometry:
 
     def _pose(self, record: FrameRecord, motion: np.ndarray | None) -> Pose:
         if motion is None:
-            return Pose(record.timestamp, self.chain.pose, None)
-        return Pose(record.timestamp, self.chain.step(motion, record.step_length), record.pair.motion)
+            return Pose(record.timestamp, self.chain.pose, None, record)
+        return Pose(record.timestamp, self.chain.step(motion, record.step_length), record.pair.motion, record)

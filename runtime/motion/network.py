@@ -12,6 +12,9 @@ and a model whose graphs' precision the providers cannot run (fp16 on the CPU) i
 
 from __future__ import annotations
 
+import functools
+import os
+
 import numpy as np
 
 from mvoformer.runtime.camera import Intrinsics
@@ -29,7 +32,8 @@ def _ort_load_failures() -> tuple[type[BaseException], ...]:
     """onnxruntime's own errors for a graph file it cannot load (truncated, foreign, unsupported)."""
     from onnxruntime.capi import onnxruntime_pybind11_state as ort_errors
 
-    names = ("Fail", "InvalidProtobuf", "InvalidGraph", "NoSuchFile", "NotImplemented", "RuntimeException")
+    names = ("Fail", "InvalidArgument", "InvalidProtobuf", "InvalidGraph", "NoSuchFile", "NotImplemented",
+             "RuntimeException")
     return tuple(getattr(ort_errors, name) for name in names if hasattr(ort_errors, name))
 
 
@@ -39,7 +43,8 @@ def open_sessions(spec: ModelSpec, device: Device | str, threads: int | None) ->
     providers = resolve_providers(device)  # resolved once: one fallback warning per pipeline
     _check_precisions(spec, providers)
     try:
-        sessions = {g: create_session(p, providers, threads, spec.precisions[g]) for g, p in spec.graphs.items()}
+        sessions = {g: _session(str(p), _version(p), tuple(providers), threads, spec.precisions[g])
+                    for g, p in spec.graphs.items()}
     except _ort_load_failures() as error:
         first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
         raise ModelError(f"{spec.path}: onnxruntime cannot load the model: {first}") from None
@@ -54,6 +59,21 @@ def _check_precisions(spec: ModelSpec, providers: list[str]) -> None:
         check_providers({spec.graphs[g].name: p for g, p in spec.precisions.items()}, providers)
     except PrecisionError as error:
         raise ModelError(f"{spec.path}: {error}") from None
+
+
+def _version(path) -> tuple[int, int, int]:
+    """What tells a rewritten or replaced graph file from the one a session was opened on."""
+    stat = os.stat(path)
+    return stat.st_ino, stat.st_size, stat.st_mtime_ns
+
+
+@functools.lru_cache(maxsize=8)
+def _session(path: str, version: tuple[int, int, int], providers: tuple[str, ...], threads: int | None,
+             precision: Precision):
+    """One session per graph file (as it is now), providers, thread count and precision in a process: a
+    process that runs many sequences (mvo-batch's workers) opens each graph once, which takes about a
+    second. Sessions hold no state between runs, so pipelines may share them."""
+    return create_session(path, list(providers), threads, precision)
 
 
 def _check_session(spec: ModelSpec, graph: Graph, session) -> None:

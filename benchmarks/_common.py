@@ -16,6 +16,7 @@ import cv2
 import numpy as np
 import onnxruntime
 
+from mvoformer.runtime.machine import cpu_flags, cpu_model
 from mvoformer.runtime.version import package_version
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -31,6 +32,8 @@ def git_commit(root: Path = ROOT) -> str | None:
         if not head.startswith("ref:"):
             return head
         ref = head.split(":", 1)[1].strip()
+        if (git / "commondir").is_file():  # a worktree's branches live in the main repository's folder
+            git = (git / (git / "commondir").read_text().strip()).resolve()
         if (git / ref).is_file():
             return (git / ref).read_text().strip()
         packed = git / "packed-refs"
@@ -39,16 +42,6 @@ def git_commit(root: Path = ROOT) -> str | None:
                 if line.endswith(" " + ref):
                     return line.split()[0]
     except (OSError, IndexError):
-        pass
-    return None
-
-
-def cpu_model() -> str | None:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.lower().startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
         pass
     return None
 
@@ -71,7 +64,7 @@ def provenance() -> dict:
     return {
         "date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
         "machine": {"host": platform.node(), "platform": platform.platform(), "processor": platform.processor(),
-                    "cpus": os.cpu_count(), "cpu_model": cpu_model(), "gpu_model": gpu_model(),
+                    "cpus": os.cpu_count(), "cpu_model": cpu_model(), "cpu_flags": cpu_flags(), "gpu_model": gpu_model(),
                     "machine": platform.machine()},
         "commit": git_commit(),
         "versions": {"python": platform.python_version(), "numpy": np.__version__, "opencv": cv2.__version__,

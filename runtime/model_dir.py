@@ -26,6 +26,7 @@ from mvoformer.runtime.contract import (GRAPH_FILES, MANIFEST_FORMAT, MANIFEST_N
                                         required_graphs)
 from mvoformer.runtime.dis_flow import PRESETS as DIS_PRESETS
 from mvoformer.runtime.onnx_metadata import OnnxFormatError, read_metadata_props
+from mvoformer.runtime.precision import Precision
 
 DEFAULT_MODEL_DIR = Path(__file__).resolve().parent / "assets" / "default"
 MAX_MANIFEST_BYTES = 1 << 20  # a manifest is a few kB; anything far larger is not one
@@ -56,6 +57,7 @@ class ModelSpec:
     input_size: tuple[int, int]  # (height, width) of every graph's image input
     pose_std: np.ndarray  # (6,)
     graphs: dict[Graph, Path]
+    precisions: dict[Graph, Precision]  # each graph's numerics (fp32 where the manifest names none)
 
     @property
     def files(self) -> tuple[Path, ...]:
@@ -217,7 +219,8 @@ def load_model_dir(path: str | Path | None = None, verify_hashes: bool = True) -
 
     Checks (module docstring): the manifest parses, is ours and each field it needs is well formed; every
     graph the configuration needs is listed, a plain file inside the directory, hashed as listed and
-    carrying metadata that agrees with the manifest.
+    carrying metadata that agrees with the manifest; its precision, where given, is one this runtime knows
+    (a manifest written before precisions existed means fp32).
     """
     root = Path(path) if path is not None else DEFAULT_MODEL_DIR
     if not root.is_dir():
@@ -233,6 +236,7 @@ def load_model_dir(path: str | Path | None = None, verify_hashes: bool = True) -
         raise m.error("checkpoints", "must be an object")
     listed = m.get("graphs", dict, "an object {graph name: entry}")
     graphs: dict[Graph, Path] = {}
+    precisions: dict[Graph, Precision] = {}
     for graph in required_graphs(configuration, flow_source):
         if graph.value not in listed:
             raise ModelError(f"{m.where}: the {configuration.value} model needs the '{graph.value}' graph, "
@@ -243,4 +247,16 @@ def load_model_dir(path: str | Path | None = None, verify_hashes: bool = True) -
             raise ModelError(f"{gpath}: sha256 differs from the manifest's (the file was changed after export)")
         _check_metadata(gpath, graph, m.data)
         graphs[graph] = gpath
-    return ModelSpec(root, m.data, configuration, flow_source, input_size, pose_std, graphs)
+        precisions[graph] = _precision(entry, graph, m.where)
+    return ModelSpec(root, m.data, configuration, flow_source, input_size, pose_std, graphs, precisions)
+
+
+def _precision(entry: dict, graph: Graph, where: Path) -> Precision:
+    """A graph entry's ``precision.numerics``; fp32 without a ``precision`` field."""
+    field = entry.get("precision", {"numerics": Precision.FP32.value})
+    value = field.get("numerics") if isinstance(field, dict) else None
+    try:
+        return Precision(value)
+    except ValueError:
+        known = ", ".join(p.value for p in Precision)
+        raise ModelError(f"{where}: graph '{graph.value}' has precision {value!r}, not one of {known}") from None

@@ -48,7 +48,7 @@ new = {'camera', 'errors', 'version', 'graph_chain', 'stage', 'odometry', 'motio
        'run.loop', 'run.report', 'run.evaluate', 'backend', 'backend.stage', 'backend.window', 'backend.tracks',
        'backend.geometry', 'backend.keyframes', 'viz', 'evaluation.figures',
        'batch', 'batch.driver', 'batch.task', 'batch.ray_engine', 'calibration', 'limits', 'output_paths',
-       'onnx_metadata'}
+       'onnx_metadata', 'precision', 'motion.binding', 'machine'}
 assert {'mvoformer.runtime.' + m for m in new} <= set(mods), sorted(mods)
 print(len(mods))
 """

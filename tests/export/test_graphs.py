@@ -8,7 +8,7 @@ import json
 
 import onnx
 
-from mvoformer.export.manifest import facts_from_metadata
+from mvoformer.export.manifest import facts_from_metadata, facts_of
 from mvoformer.export.onnx_io import FORBIDDEN_OPS, read_metadata
 from mvoformer.export.registry import TOLERANCES, graph_specs, make_examples
 from mvoformer.runtime.contract import MANIFEST_NAME, OPSET, Configuration, graph_inputs, graph_outputs
@@ -79,11 +79,24 @@ def test_manifest_lists_contract_io_with_the_session_shapes_and_hashes(tiny):
 def test_each_graph_carries_the_manifest_facts_in_its_metadata(tiny):
     models, directory = tiny
     manifest = json.loads((directory / MANIFEST_NAME).read_text())
-    facts = {k: v for k, v in manifest.items() if k != "graphs"}
+    facts = facts_of(manifest)
     assert facts["opset"] == OPSET and facts["pose_std"] == [0.13, 0.13, 0.13, 0.013, 0.013, 0.013]
     assert facts["checkpoints"]["mvoformer"]["sha256"] == models.checkpoints["mvoformer"].sha256
     for name, entry in manifest["graphs"].items():
         meta = facts_from_metadata(read_metadata(directory / entry["file"]))
         assert meta.pop("graph") == name
         assert meta.pop("inputs") == entry["inputs"] and meta.pop("outputs") == entry["outputs"]
+        assert meta.pop("precision") == entry["precision"]["numerics"] == "fp32"
         assert meta == facts
+
+
+def test_the_flow_graph_transposes_no_correlation_window(tiny_full):
+    """The window lookup gathers its cells in the order it returns them (models/sea_raft/corr.py): no
+    Transpose of an (N, k, k) window per level and iteration, which were 4 % of the flow graph's time."""
+    _, directory = tiny_full
+    model = onnx.load(str(directory / "flow.onnx"))
+    shapes = {v.name: [d.dim_value for d in v.type.tensor_type.shape.dim] for v in model.graph.value_info}
+    transposed = [shapes.get(n.input[0]) for n in model.graph.node if n.op_type == "Transpose"]
+    k = 2 * 4 + 1  # the tiny Sea-RAFT's radius 4
+    assert transposed and all(s is not None for s in transposed)
+    assert not [s for s in transposed if len(s) == 3 and s[1:] == [k, k]]

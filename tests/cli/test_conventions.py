@@ -52,7 +52,7 @@ def test_every_enumerated_option_lists_its_choices(runner):
     ("mvo-run", ["x", "--stride", "two"], "Invalid value for '--stride'"),
     ("mvo-eval", ["a.txt"], "Missing argument 'est'"),
     ("mvo-eval", ["a", "b", "--align", "sim4"], "Invalid value for '--align'"),
-    ("mvo-export", ["--out", "o"], "Missing option '--mvoformer'"),
+    ("mvo-export", ["--mvoformer", "m.pth"], "Missing option '--out'"),
     ("mvo-train", ["--device", "gpu"], "'gpu' is not one of 'auto', 'cpu', 'cuda'"),
     ("mvo-train", ["--dry-run=3"], "Option '--dry-run' does not take a value"),
 ])

@@ -2,9 +2,10 @@
 benchmark's sequences, by its own protocol, and the relative change of every score.
 
 Each sequence is decoded (or rendered) once; the network runs on it at every precision under two
-protocols: ``benchmark``, `_accuracy_methods.run_and_score` as ``benchmarks.accuracy`` runs it (``runtime.
-Odometry`` with its default back end, ``--scale network``), and ``network``, the same without a back end
-(``backend="none"``: the network's motions chained as the official code does). The back end refines the
+protocols, each a method of ``benchmarks.accuracy`` (`_accuracy_methods.run_and_score`): ``benchmark``,
+its ``network_ba`` (``runtime.Odometry`` with the default back end, ``--scale network``, what mvo-run
+gives), and ``network``, the same without a back end (``backend="none"``: the network's motions chained as
+the official code does). The back end refines the
 rotations from flow tracks, so the second protocol is the direct cost of the reduced graphs, the first
 what a user of ``mvo-run`` sees. Rows group the sequences as the accuracy table does (each shared clip,
 each synthetic kind, the synthetic mean); a row's score is the mean over its sequences, its change
@@ -18,11 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from mvoformer.runtime.model_dir import ModelSpec, load_model_dir
-from mvoformer.runtime.odometry import Odometry
-from mvoformer.runtime.pose_chain import ScaleMode
+from mvoformer.runtime.model_dir import load_model_dir
 
-from benchmarks._accuracy_methods import MethodRun, run_and_score, score, track_all
+from benchmarks._accuracy_methods import run_and_score
 from benchmarks._accuracy_sequences import EvalSequence
 
 SCORES = ("ate_sim3_m", "ate_gt_scale_m", "rpe_rot_deg", "fps")
@@ -31,22 +30,16 @@ TITLES = {"ate_sim3_m": "ATE Sim(3) m", "ate_gt_scale_m": "ATE GT scale m", "rpe
 ATE_SCORES = ("ate_sim3_m", "ate_gt_scale_m")
 TARGET_ATE_CHANGE = 0.05  # issue 12: the default model in int8 changes the ATE by at most 5 %
 PROTOCOLS = ("benchmark", "network")
-
-
-def network_alone(seq: EvalSequence, spec: ModelSpec, device: str, threads: int, t_max_diff: float) -> dict:
-    """The ``network`` protocol: `score` of the network's motions chained without a back end."""
-    vo = Odometry(spec, intrinsics=seq.intrinsics, distortion=seq.distortion, device=device, threads=threads,
-                  scale=ScaleMode.NETWORK, backend="none")
-    values, errors, _ = score(MethodRun(*track_all(vo, seq)), seq.ground_truth, t_max_diff)
-    return {"metrics": values, "errors": errors}
+METHODS = {"benchmark": "network_ba", "network": "network"}  # protocol -> benchmarks.accuracy's method
 
 
 def evaluate(sequences: Iterable[EvalSequence], models: dict[str, Path], device: str, threads: int,
              t_max_diff: float, log=print) -> list[dict]:
     """Per sequence: {name, group, frames, scores: {protocol: {precision: {score: value or None}}}, errors}."""
     specs = {p: load_model_dir(d) for p, d in models.items()}
-    runs = {"benchmark": lambda seq, spec: run_and_score("network", seq, spec, device, threads, t_max_diff),
-            "network": lambda seq, spec: network_alone(seq, spec, device, threads, t_max_diff)}
+    # the accuracy benchmark's methods of the network: behind the back end (what mvo-run gives), and alone
+    runs = {protocol: (lambda seq, spec, method=method: run_and_score(method, seq, spec, device, threads, t_max_diff))
+            for protocol, method in METHODS.items()}
     records = []
     for seq in sequences:
         scores: dict = {p: {} for p in PROTOCOLS}

@@ -2,9 +2,9 @@
 
 The model (default: the bundled default model) is reduced by ``mvo-export --from-model`` (``_reduced``,
 cached under ``~/.cache/mvoformer/reduced``) to each precision asked for: on the CPU int8, in every graph
-unless ``--speed-checked`` (the int8 model a CPU with VNNI or AMX gets; on a CPU without them mvo-export
-keeps fp32 where int8 is slower, which for the default model on an AVX2 CPU is its only graph); fp16 needs
-a GPU ``--device``. The sequences and the protocol are those of ``python -m benchmarks.accuracy``
+unless ``--speed-checked`` (then only where int8 measured faster on this CPU, as a plain mvo-export keeps
+it; the default model's one graph measured 1.05x on an AVX2 EPYC, at the threshold); fp16 needs a GPU
+``--device``. The sequences and the protocol are those of ``python -m benchmarks.accuracy``
 (``_accuracy_precision``), with and without the back end; the markdown tables are printed and the JSON
 record (provenance, the models' graphs with their precision records, per-sequence scores, rows, the 5 %
 ATE target) is written.
@@ -50,11 +50,26 @@ def log(message: str) -> None:
     typer.echo(message, err=True)
 
 
+def calibration_folders(models: dict[str, Path]) -> set[str]:
+    """The folders the reduced models were calibrated on (their manifests' ``reduction.calibration``)."""
+    folders = set()
+    for directory in models.values():
+        reduction = json.loads((Path(directory) / "manifest.json").read_text()).get("reduction") or {}
+        folder = (reduction.get("calibration") or {}).get("folder")
+        if folder:
+            folders.add(Path(folder).resolve().name)
+    return folders
+
+
 def sequences(data_root: Path, skip_shared: bool, max_frames: int | None, count: int, frames: int,
-              size: tuple[int, int], seed: int):
-    """The shared clips that are there (one line each for those that are not), then the synthetic set."""
+              size: tuple[int, int], seed: int, calibrated_on: set[str] = frozenset()):
+    """The shared clips that are there (one line each for those that are not, and for the clip a reduced
+    model was calibrated on: scoring it there would flatter int8), then the synthetic set."""
     if not skip_shared:
         for clip in SHARED_CLIPS:
+            if clip.name in calibrated_on:
+                log(f"{clip.name}: not evaluated: the reduced models were calibrated on its frames")
+                continue
             try:
                 yield load_shared(data_root, clip, max_frames)
             except Exception as error:  # noqa: BLE001 - an absent clip is left out with its reason
@@ -104,8 +119,8 @@ def main_command(
     cv2.setNumThreads(threads)  # DIS flow on the same cores as ORT, as benchmarks.accuracy
     try:
         records = acc.evaluate(sequences(data_root, skip_shared, max_frames, synthetic_sequences, synthetic_frames,
-                                         parse_size(synthetic_size), SYNTHETIC_SEED), models, device, threads, 0.01,
-                               log)
+                                         parse_size(synthetic_size), SYNTHETIC_SEED, calibration_folders(models)),
+                               models, device, threads, 0.01, log)
     finally:
         cv2.setNumThreads(threads_before)
     if not records:
@@ -115,6 +130,7 @@ def main_command(
     record = provenance()
     record.update({"benchmark": "accuracy_precision", "device": device, "threads": threads,
                    "int8": "speed-checked" if speed_checked else "every graph",
+                   "left_out_as_calibration": sorted(calibration_folders(models)),
                    "models": {p: model_entry(d) for p, d in models.items()}, "sequences": records, "rows": tables,
                    "target": acc.target(tables["benchmark"]), "target_network_alone": acc.target(tables["network"]),
                    "markdown": markdown, "wall_seconds": round(time.perf_counter() - t0, 1)})

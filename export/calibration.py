@@ -7,8 +7,9 @@ layout: its intrinsics and distortion are used), spread evenly over the sequence
 runtime does and run through the fp32 graphs by the runtime's own motion source (`NetworkMotion`, whose
 `GraphChain` wires the graphs; DIS models get their DIS flow there too). numpy, OpenCV, onnxruntime.
 
-The default clip is the shared TUM RGB-D fr1/rpy one beside the checkout: real frames, and neither
-benchmark evaluates on it, so no benchmark scores a model on the frames it was calibrated on.
+The default clip is the shared TUM RGB-D fr1/rpy one beside the checkout: real frames. benchmarks.accuracy
+scores the fp32 model on it too (nothing there was calibrated); benchmarks.accuracy_precision leaves out
+the clip a reduced model was calibrated on, so no reduced model is scored on its calibration frames.
 """
 
 from __future__ import annotations

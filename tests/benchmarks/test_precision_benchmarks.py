@@ -69,7 +69,7 @@ def test_accuracy_precision_runs_the_default_model_at_int8(shared_data, tmp_path
 def test_fps_measures_int8_beside_fp32_in_the_same_blocks(shared_data, tmp_path):
     out = tmp_path / "fps.json"
     result = CliRunner().invoke(fps.app, ["--tiny", "--pairs", "2", "--warmup", "1", "--block", "1", "--frames",
-                                          "synthetic", "--precision", "fp32,int8", "--int8-all", "--no-probes",
+                                          "synthetic", "--precision", "fp32,int8", "--int8-all", "--no-probes", "--no-backend-cost",
                                           "--json", str(out), "--cache-dir", str(tmp_path / "cache")])
     assert result.exit_code == 0, result.output + repr(result.exception)
     rec = json.loads(out.read_text())
@@ -80,3 +80,19 @@ def test_fps_measures_int8_beside_fp32_in_the_same_blocks(shared_data, tmp_path)
     assert int8["motion_vs_ort_fp32"]["pairs"] == 3 and int8["motion_vs_ort_fp32"]["rel"] > 0
     assert "| int8 | flow_features, flow, dino, decoder |" in rec["markdown"]
     assert set(rec["precision_profiles"]["int8"]) == {"flow_features", "flow", "dino", "decoder"}
+
+
+def test_the_calibration_clip_is_not_scored(tmp_path, capsys):
+    reduced, fp32 = tmp_path / "int8", tmp_path / "fp32"
+    for folder, manifest in ((reduced, {"reduction": {"calibration": {"folder": "/data/rgbd_dataset_freiburg1_rpy_150"}}}),
+                             (fp32, {"graphs": {}})):
+        folder.mkdir()
+        (folder / "manifest.json").write_text(json.dumps(manifest))
+    calibrated_on = accuracy_precision.calibration_folders({"fp32": fp32, "int8": reduced})
+    assert calibrated_on == {"rgbd_dataset_freiburg1_rpy_150"}
+    names = [s.name for s in accuracy_precision.sequences(tmp_path / "nowhere", False, None, 0, 4, (48, 64), 0,
+                                                          calibrated_on)]
+    assert names == []
+    err = capsys.readouterr().err
+    assert "rgbd_dataset_freiburg1_rpy_150: not evaluated: the reduced models were calibrated on its frames" in err
+    assert "kitti_seq1: not evaluated" in err  # absent here, with its own reason

@@ -20,7 +20,7 @@ class Precision(str, Enum):
     INT8 = "int8"
 
 
-# The providers that run fp16 graphs as exported (and were measured in benchmarks/gpu_check.sh).
+# The providers that run fp16 graphs as exported (benchmarks/gpu_check.sh measures them on a GPU machine).
 FP16_PROVIDERS = ("TensorrtExecutionProvider", "CUDAExecutionProvider")
 
 

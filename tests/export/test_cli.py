@@ -128,6 +128,7 @@ main()
     assert "--mvoformer" in out.stdout and "--sea-raft-variant" in out.stdout
 
 
+@pytest.mark.slow  # 20 s: an fp32 export, calibration and the int8 reduction; test_reduce covers the parts fast
 def test_cli_exports_checkpoints_at_a_reduced_precision_in_one_go(tmp_path, run):
     from tests.support.clip import write_kitti_clip
 

@@ -32,6 +32,7 @@ from mvoformer.runtime.contract import MANIFEST_NAME
 from mvoformer.runtime.errors import one_line_errors
 from mvoformer.runtime.model_dir import ModelError, ModelSpec, load_model_dir, sha256_file
 
+from benchmarks import _accuracy_options as opt
 from benchmarks import _accuracy_report as report
 from benchmarks._accuracy_methods import METHODS, METRICS, run_and_score
 from benchmarks._accuracy_sequences import (SHARED_CLIPS, SYNTHETIC_SEED, EvalSequence, gt_motion, load_shared,
@@ -40,7 +41,6 @@ from benchmarks._common import ROOT, provenance
 from benchmarks.classical import parse_size
 
 RESULTS = ROOT / "benchmarks" / "results"
-SHARED_DATA = ROOT.parent / "shared" / "data"
 
 
 @dataclass(frozen=True)
@@ -53,7 +53,7 @@ class AccuracyOptions:
     threads: int = 2
     device: str = "auto"
     skip_shared: bool = False
-    data_root: Path = SHARED_DATA
+    data_root: Path = opt.SHARED_DATA
     datasets: tuple[str, ...] = field(default_factory=lambda: tuple(c.name for c in SHARED_CLIPS))
     max_frames: int | None = None  # per shared clip
     t_max_diff: float = 0.01  # s, ground-truth association
@@ -181,18 +181,18 @@ app = typer.Typer(add_completion=False, pretty_exceptions_show_locals=False,
 @one_line_errors
 def main_command(
     model: Optional[Path] = typer.Option(None, "--model", help="A model directory (default: the bundled model)."),
-    synthetic_sequences: int = typer.Option(6, "--synthetic-sequences", help="Synthetic test sequences (0: none)."),
-    synthetic_frames: int = typer.Option(60, "--synthetic-frames", help="Frames per synthetic sequence."),
-    synthetic_size: str = typer.Option("240x320", "--synthetic-size", help="Rendered HxW of the synthetic frames."),
+    synthetic_sequences: int = opt.SYNTHETIC_SEQUENCES,
+    synthetic_frames: int = opt.SYNTHETIC_FRAMES,
+    synthetic_size: str = opt.SYNTHETIC_SIZE,
     synthetic_seed: int = typer.Option(SYNTHETIC_SEED, "--synthetic-seed", help="Seed of the first synthetic "
                                        "sequence (training used 2026 * 100003 + i)."),
-    threads: int = typer.Option(2, "--threads", help="ORT intra-op threads and OpenCV threads."),
+    threads: int = opt.THREADS,
     device: str = typer.Option("auto", "--device", help="ORT device: auto, cpu, cuda, ..."),
-    skip_shared: bool = typer.Option(False, "--skip-shared", help="Synthetic sequences only."),
-    data_root: Path = typer.Option(SHARED_DATA, "--data-root", help="Folder holding the shared clips."),
+    skip_shared: bool = opt.SKIP_SHARED,
+    data_root: Path = opt.DATA_ROOT,
     datasets: str = typer.Option(",".join(c.name for c in SHARED_CLIPS), "--datasets",
                                  help="Comma list of shared clips to evaluate."),
-    max_frames: Optional[int] = typer.Option(None, "--max-frames", help="First N frames of each shared clip."),
+    max_frames: Optional[int] = opt.MAX_FRAMES,
     t_max_diff: float = typer.Option(0.01, "--t-max-diff", help="Max timestamp difference to match GT (s)."),
     json_out: Optional[Path] = typer.Option(None, "--json", help="Record path (default: "
                                             "benchmarks/results/accuracy_<date>.json)."),

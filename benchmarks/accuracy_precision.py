@@ -29,6 +29,7 @@ import typer
 from mvoformer.runtime.errors import one_line_errors
 from mvoformer.runtime.model_dir import DEFAULT_MODEL_DIR, load_model_dir
 
+from benchmarks import _accuracy_options as opt
 from benchmarks import _accuracy_precision as acc
 from benchmarks._accuracy_sequences import SHARED_CLIPS, SYNTHETIC_SEED, load_shared, synthetic_set
 from benchmarks._common import ROOT, provenance
@@ -39,7 +40,6 @@ from benchmarks.classical import parse_size
 RESULTS = ROOT / "benchmarks" / "results"
 HEADINGS = {"benchmark": "Accuracy benchmark protocol (runtime.Odometry with its default back end, scale network):",
             "network": "The network alone (no back end: its motions chained as the official code does):"}
-SHARED_DATA = ROOT.parent / "shared" / "data"
 
 
 def cache_root() -> Path:
@@ -95,13 +95,13 @@ def main_command(
     precision: str = typer.Option("int8", "--precision", help="Reduced precisions, comma list (fp16: GPU devices)."),
     speed_checked: bool = typer.Option(False, "--speed-checked", help="int8 only where it measured faster on this "
                                        "CPU (mvo-export's default), not in every graph."),
-    synthetic_sequences: int = typer.Option(6, "--synthetic-sequences", help="Synthetic test sequences (0: none)."),
-    synthetic_frames: int = typer.Option(60, "--synthetic-frames", help="Frames per synthetic sequence."),
-    synthetic_size: str = typer.Option("240x320", "--synthetic-size", help="Rendered HxW of the synthetic frames."),
-    skip_shared: bool = typer.Option(False, "--skip-shared", help="Synthetic sequences only."),
-    data_root: Path = typer.Option(SHARED_DATA, "--data-root", help="Folder holding the shared clips."),
-    max_frames: Optional[int] = typer.Option(None, "--max-frames", help="First N frames of each shared clip."),
-    threads: int = typer.Option(2, "--threads", help="ORT intra-op threads and OpenCV threads."),
+    synthetic_sequences: int = opt.SYNTHETIC_SEQUENCES,
+    synthetic_frames: int = opt.SYNTHETIC_FRAMES,
+    synthetic_size: str = opt.SYNTHETIC_SIZE,
+    skip_shared: bool = opt.SKIP_SHARED,
+    data_root: Path = opt.DATA_ROOT,
+    max_frames: Optional[int] = opt.MAX_FRAMES,
+    threads: int = opt.THREADS,
     device: str = typer.Option("cpu", "--device", help="ORT device: cpu, cuda, tensorrt."),
     json_out: Optional[Path] = typer.Option(None, "--json", help="Record path (default: "
                                             "benchmarks/results/accuracy_precision_<date>.json)."),

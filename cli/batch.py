@@ -14,6 +14,7 @@ from typing import List, Optional
 
 import typer
 
+from mvoformer.cli.common import VERSION_OPTION, Command, command_app, run_app
 from mvoformer.runtime.backend import Backend
 from mvoformer.runtime.batch.options import BatchOptions, Engine
 from mvoformer.runtime.datasets.sequence import DatasetKind
@@ -27,11 +28,10 @@ from mvoformer.runtime.trajectory import OutputFormat
 FAILED_EXIT_CODE = 1  # the batch ran, some sequences failed: the report names them
 INTERRUPTED_EXIT_CODE = 130  # 128 + SIGINT, as mvo-run
 
-app = typer.Typer(add_completion=False, pretty_exceptions_show_locals=False,
-                  help="Monocular visual odometry on many sequences at once (Ray), with one report.")
+app = command_app("Monocular visual odometry on many sequences at once (Ray), with one report.")
 
 
-@app.command()
+@app.command(cls=Command, name="mvo-batch")
 @one_line_errors
 def batch(
     inputs: List[str] = typer.Argument(..., help="Videos, image folders, globs, folders of videos, list files "
@@ -65,6 +65,7 @@ def batch(
     workers: Optional[int] = typer.Option(None, "--workers", help="Sequences at once (default: cores // threads)."),
     threads: Optional[int] = typer.Option(None, "--threads", help="onnxruntime and OpenCV threads per worker "
                                           "(default: cores // workers)."),
+    version: bool = VERSION_OPTION,
 ) -> None:
     """Run every sequence of INPUTS as mvo-run would; a rerun keeps the complete ones."""
     from mvoformer.runtime.batch.driver import run_batch
@@ -86,7 +87,7 @@ def batch(
 
 
 def main() -> None:
-    app()
+    run_app(app)
 
 
 if __name__ == "__main__":

@@ -12,6 +12,7 @@ import sys
 import pytest
 
 from mvoformer.cli import eval as eval_cli
+from mvoformer.cli import batch as batch_cli
 from mvoformer.cli import export as export_cli
 from mvoformer.cli import run as run_cli
 from mvoformer.cli import train as train_cli
@@ -19,7 +20,8 @@ from mvoformer.runtime.version import package_version
 
 from tests.support.bad_inputs import assert_error
 
-COMMANDS = {"mvo-run": run_cli.app, "mvo-eval": eval_cli.app, "mvo-export": export_cli.app, "mvo-train": train_cli.app}
+COMMANDS = {"mvo-run": run_cli.app, "mvo-eval": eval_cli.app, "mvo-export": export_cli.app, "mvo-train": train_cli.app,
+            "mvo-batch": batch_cli.app}
 WIDE = {"COLUMNS": "200"}  # rich shortens long option names in narrow terminals
 
 
@@ -53,6 +55,7 @@ def test_every_enumerated_option_lists_its_choices(runner):
     ("mvo-eval", ["a.txt"], "Missing argument 'est'"),
     ("mvo-eval", ["a", "b", "--align", "sim4"], "Invalid value for '--align'"),
     ("mvo-export", ["--mvoformer", "m.pth"], "Missing option '--out'"),
+    ("mvo-batch", ["a.mp4", "--out", "o", "--workers", "x"], "Invalid value for '--workers'"),
     ("mvo-train", ["--device", "gpu"], "'gpu' is not one of 'auto', 'cpu', 'cuda'"),
     ("mvo-train", ["--dry-run=3"], "Option '--dry-run' does not take a value"),
 ])

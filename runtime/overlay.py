@@ -13,6 +13,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from mvoformer.runtime.preprocess import to_image_u8
+
 FOURCC = {".mp4": "mp4v", ".avi": "MJPG", ".mkv": "mp4v"}
 ARROW_GAIN = 2.0
 PANEL_MARGIN = 0.1  # of the panel, around the path
@@ -46,8 +48,7 @@ class OverlayVideo:
 
     def add(self, pose) -> None:
         record = pose.record
-        image = np.clip(record.image.reshape(3, *record.image.shape[-2:]).transpose(1, 2, 0), 0, 255)
-        frame = cv2.cvtColor(image.astype(np.uint8), cv2.COLOR_RGB2BGR)  # (H, W, 3)
+        frame = cv2.cvtColor(to_image_u8(record.image), cv2.COLOR_RGB2BGR)  # (H, W, 3)
         h, w = frame.shape[:2]
         if self.writer is None:
             self._open(h, w)
@@ -78,17 +79,19 @@ class OverlayVideo:
         scale = (1 - 2 * PANEL_MARGIN) * min(w, h) / span
         centre = (lo + hi) / 2
 
-        def pixel(p: np.ndarray) -> tuple[int, int]:
-            u = w / 2 + (p[0] - centre[0]) * scale
-            v = h / 2 - (p[1] - centre[1]) * scale  # forward (z) points up
-            return int(round(u)), int(round(v))
+        def pixels(p: np.ndarray) -> np.ndarray:
+            """(N, 2) ground-plane points -> (N, 2) int32 panel pixels; forward (z) points up."""
+            uv = np.stack([w / 2 + (p[:, 0] - centre[0]) * scale, h / 2 - (p[:, 1] - centre[1]) * scale], axis=1)
+            return np.round(uv).astype(np.int32)
 
-        points = np.array([pixel(p) for p in xz], np.int32)
+        points = pixels(xz)  # one array expression: the panel costs O(poses) per frame in numpy, not in Python
         if len(points) > 1:
             cv2.polylines(panel, [points.reshape(-1, 1, 2)], False, (220, 140, 40), 2, cv2.LINE_AA)
         heading = matrix[:3, 2][[0, 2]]  # the camera's forward axis on the ground plane
         tip = xz[-1] + heading * 0.08 * span / max(float(np.linalg.norm(heading)), 1e-9)
-        cv2.arrowedLine(panel, pixel(xz[-1]), pixel(tip), (60, 60, 230), 2, cv2.LINE_AA, tipLength=0.4)
+        start, end = pixels(np.stack([xz[-1], tip]))
+        cv2.arrowedLine(panel, tuple(map(int, start)), tuple(map(int, end)), (60, 60, 230), 2, cv2.LINE_AA,
+                        tipLength=0.4)
         cv2.putText(panel, f"{len(xz)} poses, top view (x, z)", (6, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
                     (200, 200, 200), 1, cv2.LINE_AA)
         return panel

@@ -108,6 +108,11 @@ def to_rgb_float(frame: np.ndarray, bgr: bool = True) -> np.ndarray:
     return cv2.cvtColor(np.ascontiguousarray(frame), cv2.COLOR_BGR2RGB) if bgr else frame
 
 
+def to_image_u8(image: np.ndarray) -> np.ndarray:
+    """A preprocessed frame (1, 3, H, W) float RGB in [0, 255] -> (H, W, 3) uint8 RGB, for showing it."""
+    return np.clip(image.reshape(3, *image.shape[-2:]).transpose(1, 2, 0), 0, 255).astype(np.uint8)
+
+
 class Preprocessor:
     """Raw frames of one size -> the model's (1, 3, H, W) RGB [0, 255] input, plus the intrinsics layer.
 

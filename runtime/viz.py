@@ -18,6 +18,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from mvoformer.runtime.preprocess import to_image_u8
+
 TRAIL = 2000  # trajectory points logged at most (a long run keeps the most recent)
 JPEG_QUALITY = 85  # frames and flow are logged as JPEG: a tenth of the raw size in a recording
 
@@ -60,7 +62,6 @@ class RunView:
             self.stream.spawn(connect=True)
         self.stream.log("world", rr.ViewCoordinates.RDF, static=True)  # camera convention: right, down, forward
         self.positions: list[np.ndarray] = []
-        self.frames = 0
 
     def ground_truth(self, positions: np.ndarray) -> None:
         """(N, 3) reference positions in the estimate's world (already aligned by the caller)."""
@@ -81,11 +82,9 @@ class RunView:
         del self.positions[:-TRAIL]
         self.stream.log("world/trajectory", rr.LineStrips3D([np.stack(self.positions)], colors=[[30, 110, 220]]))
         if image is not None:
-            rgb = np.clip(image.reshape(3, *image.shape[-2:]).transpose(1, 2, 0), 0, 255).astype(np.uint8)
-            self.stream.log("world/camera/image", rr.Image(rgb).compress(jpeg_quality=JPEG_QUALITY))
+            self.stream.log("world/camera/image", rr.Image(to_image_u8(image)).compress(jpeg_quality=JPEG_QUALITY))
         if flow is not None:
             self.stream.log("flow", rr.Image(flow_image(flow)).compress(jpeg_quality=JPEG_QUALITY))
-        self.frames += 1
 
     def add(self, index: int, pose) -> None:
         """A final `runtime.odometry.Pose`, with the frame, camera and flow of its record."""

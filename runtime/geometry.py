@@ -95,6 +95,15 @@ def se3(rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
     return out
 
 
+def rigid_inverse(poses: np.ndarray) -> np.ndarray:
+    """(N, 4, 4) -> (N, 4, 4) [R^T | -R^T t]."""
+    rt = np.transpose(poses[:, :3, :3], (0, 2, 1))
+    out = np.tile(np.eye(4), (poses.shape[0], 1, 1))
+    out[:, :3, :3] = rt
+    out[:, :3, 3] = -(rt @ poses[:, :3, 3:4])[:, :, 0]
+    return out
+
+
 def motions_to_matrices(motions: np.ndarray) -> np.ndarray:
     """(N, 6) motions [tx, ty, tz, rx, ry, rz] (rotation vector) -> (N, 4, 4)."""
     motions = np.asarray(motions, dtype=np.float64).reshape(-1, 6)

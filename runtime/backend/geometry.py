@@ -10,15 +10,13 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from mvoformer.runtime import geometry as G
 from mvoformer.runtime.motion.two_view import ClassicalConfig, bearings, find_essential, rotation_only
 
 
 def world_to_camera(pose: np.ndarray) -> np.ndarray:
     """(4, 4) camera-to-world -> (4, 4) world-to-camera."""
-    inv = np.eye(4)
-    inv[:3, :3] = pose[:3, :3].T
-    inv[:3, 3] = -pose[:3, :3].T @ pose[:3, 3]
-    return inv
+    return G.rigid_inverse(pose[None])[0]
 
 
 def project(points_cam: np.ndarray, k: np.ndarray) -> np.ndarray:

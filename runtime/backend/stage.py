@@ -24,7 +24,7 @@ import numpy as np
 from mvoformer.runtime import geometry as G
 from mvoformer.runtime.backend import geometry as V
 from mvoformer.runtime.backend.keyframes import Keyframe, Pending
-from mvoformer.runtime.backend.tracks import REFERENCE_WIDTH, TrackConfig, Tracks, sample
+from mvoformer.runtime.backend.tracks import REFERENCE_WIDTH, TrackConfig, Tracks, sample_map
 from mvoformer.runtime.backend.window import WindowConfig, adjust
 from mvoformer.runtime.dis_flow import grey_u8
 from mvoformer.runtime.motion.two_view import rotation_only
@@ -69,9 +69,7 @@ def _uncertainty_weights(uncertainty: np.ndarray | None, xy: np.ndarray, size: t
     1 / (2 U^2), capped at 3 as the network caps it; 1 without a map."""
     if uncertainty is None:
         return np.ones(xy.shape[0])
-    u = uncertainty.reshape(uncertainty.shape[-2:]).astype(np.float32)[:, :, None]
-    cell = np.array([u.shape[1] / size[1], u.shape[0] / size[0]])
-    values = sample(u, (xy + 0.5) * cell - 0.5)[:, 0].astype(np.float64)
+    values = sample_map(uncertainty, xy, size)
     return np.clip(1.0 / (2.0 * np.maximum(values, 1e-3) ** 2), 0.05, 3.0)
 
 
@@ -113,12 +111,15 @@ class BundleAdjustment:
         before = self.keyframes[-1]
         self.pending.append(Pending(record, before, np.linalg.inv(before.pose) @ self.pose,
                                     self.tracks.ids.copy(), self.tracks.xy.copy()))
+        keyframes = self.stats["keyframes"]
         if self.mapping:
-            if self._wants_keyframe():
-                self._add_keyframe(grey, pair.uncertainty)
+            common = self._common(self.keyframes[-1])
+            if self._wants_keyframe(*common):
+                self._add_keyframe(grey, pair.uncertainty, *common)
         else:
             self._try_new_map(grey, pair.uncertainty)
-        if len(self.tracks) < self.config.respawn * self.tracks.capacity:
+        # a new keyframe has just spawned on this image: a second search of it could add no track
+        if self.stats["keyframes"] == keyframes and len(self.tracks) < self.config.respawn * self.tracks.capacity:
             self.tracks.spawn(grey)
         final = self._final()
         self._forget_landmarks()
@@ -193,10 +194,10 @@ class BundleAdjustment:
         """75th percentile of the tracks' parallax (the median is all far points in a driving scene)."""
         return float(np.percentile(V.parallax_px(xa, xb, self.k), 75)) if xa.shape[0] >= 8 else 0.0
 
-    def _wants_keyframe(self) -> bool:
+    def _wants_keyframe(self, ids: np.ndarray, xa: np.ndarray, xb: np.ndarray) -> bool:
+        """``ids, xa, xb``: `_common` of the newest keyframe."""
         c = self.config
         kf = self.keyframes[-1]
-        ids, xa, xb = self._common(kf)
         parallax = self._parallax(xa, xb)
         if parallax >= c.kf_parallax * self.px:
             return True
@@ -228,8 +229,9 @@ class BundleAdjustment:
         self._insert_keyframe(grey, uncertainty)
         self.mapping = len(self.points) >= c.min_pnp
 
-    def _add_keyframe(self, grey: np.ndarray, uncertainty: np.ndarray | None) -> None:
-        ids, xa, xb = self._common(self.keyframes[-1])
+    def _add_keyframe(self, grey: np.ndarray, uncertainty: np.ndarray | None, ids: np.ndarray, xa: np.ndarray,
+                      xb: np.ndarray) -> None:
+        """``ids, xa, xb``: `_common` of the newest keyframe, as `_wants_keyframe` read them."""
         if ids.size >= 15:  # epipolar outliers (moving objects, tracks that jumped an occlusion) end here
             found = V.relative_pose(xa, xb, self.k, self.config.epipolar_px * self.px)
             if found is not None:

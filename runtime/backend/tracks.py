@@ -17,6 +17,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from mvoformer.runtime.motion import flow_hw2
+
 REFERENCE_WIDTH = 320.0  # pixel thresholds below are for this image width and scale with it
 
 
@@ -40,9 +42,12 @@ def sample(field: np.ndarray, xy: np.ndarray) -> np.ndarray:
     return cv2.remap(field, m[..., 0], m[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).reshape(-1, field.shape[2])
 
 
-def flow_hw2(flow: np.ndarray) -> np.ndarray:
-    """(1, 2, H, W) flow as the graphs give it -> (H, W, 2) float32 for OpenCV."""
-    return np.ascontiguousarray(flow.reshape(2, *flow.shape[-2:]).transpose(1, 2, 0), dtype=np.float32)
+def sample_map(values: np.ndarray, xy: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """A coarse (1, 1, h, w) map (the pose network's uncertainty) at (N, 2) pixels of the (H, W) frames
+    -> (N,) float64, pixel centres aligned."""
+    u = values.reshape(values.shape[-2:]).astype(np.float32)[:, :, None]  # (h, w, 1)
+    cell = np.array([u.shape[1] / size[1], u.shape[0] / size[0]])
+    return sample(u, (xy + 0.5) * cell - 0.5)[:, 0].astype(np.float64)
 
 
 class Tracks:
@@ -98,9 +103,7 @@ class Tracks:
             returned = new + sample(flow_hw2(flow_back), new)
             keep &= np.linalg.norm(returned - self.xy, axis=1) <= 2 * c.fb_threshold * self.px
         if uncertainty is not None:
-            u = uncertainty.reshape(uncertainty.shape[-2:]).astype(np.float32)[:, :, None]  # (h, w, 1)
-            cell = np.array([u.shape[1] / self.width, u.shape[0] / self.height])
-            keep &= sample(u, (new + 0.5) * cell - 0.5)[:, 0] <= c.max_uncertainty
+            keep &= sample_map(uncertainty, new, (self.height, self.width)) <= c.max_uncertainty
         self.prev_xy, self.xy = self.xy, new
         self._keep(keep)
 

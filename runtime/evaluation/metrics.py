@@ -16,15 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from mvoformer.runtime import geometry as G
-
-
-def rigid_inverse(poses: np.ndarray) -> np.ndarray:
-    """(N, 4, 4) -> (N, 4, 4) [R^T | -R^T t]."""
-    rt = np.transpose(poses[:, :3, :3], (0, 2, 1))
-    out = np.tile(np.eye(4), (poses.shape[0], 1, 1))
-    out[:, :3, :3] = rt
-    out[:, :3, 3] = -(rt @ poses[:, :3, 3:4])[:, :, 0]
-    return out
+from mvoformer.runtime.geometry import rigid_inverse
 
 
 def rotation_angles_deg(rotations: np.ndarray) -> np.ndarray:

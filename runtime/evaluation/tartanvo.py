@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mvoformer.runtime.evaluation.metrics import rigid_inverse
+from mvoformer.runtime.geometry import rigid_inverse
 
 
 def rescale_to_gt_motion(est_poses: np.ndarray, gt_poses: np.ndarray) -> np.ndarray:

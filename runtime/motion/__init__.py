@@ -53,6 +53,11 @@ class PairMotion:
     uncertainty: np.ndarray | None = None  # (1, 1, h, w) the full pose network's uncertainty map
 
 
+def flow_hw2(flow: np.ndarray) -> np.ndarray:
+    """(1, 2, H, W) flow as PairMotion holds it -> (H, W, 2) float32, the layout OpenCV takes."""
+    return np.ascontiguousarray(flow.reshape(2, *flow.shape[-2:]).transpose(1, 2, 0), dtype=np.float32)
+
+
 class MotionSource(Protocol):
     input_size: tuple[int, int]  # (H, W) of the preprocessed frames
     times: StageTimes

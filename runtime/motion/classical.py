@@ -19,7 +19,7 @@ import numpy as np
 
 from mvoformer.runtime.camera import Intrinsics
 from mvoformer.runtime.dis_flow import DISFlow, DISParams, grey_u8
-from mvoformer.runtime.motion import PairMotion, StageTimes
+from mvoformer.runtime.motion import PairMotion, StageTimes, flow_hw2
 from mvoformer.runtime.motion.two_view import ClassicalConfig, PairEstimate, correspondences, estimate_pair
 
 MODEL_INPUT_SIZE = (480, 640)  # (height, width): the network's input, so both see identical frames
@@ -88,9 +88,8 @@ class ClassicalMotion:
             fw = self.dis(prev, cur)  # (1, 2, H, W)
         with self.times.timed("dis_flow"):
             bw = self.dis(cur, prev)
-        hwc = lambda f: np.ascontiguousarray(f[0].transpose(1, 2, 0))  # (H, W, 2)
         step = self.config.grid_step
-        p1, p2 = correspondences(hwc(fw), hwc(bw), step, self.config.fb_threshold)
+        p1, p2 = correspondences(flow_hw2(fw), flow_hw2(bw), step, self.config.fb_threshold)
         h, w = prev.shape
         grid = len(range(step // 2, h, step)) * len(range(step // 2, w, step))
         with self.times.timed("geometry"):

@@ -45,6 +45,12 @@ class Frame:
     name: str
 
 
+def capture_rate(cap: cv2.VideoCapture) -> float | None:
+    """The frame rate a VideoCapture reports, where it is one (finite and positive): None otherwise."""
+    rate = cap.get(cv2.CAP_PROP_FPS)
+    return float(rate) if np.isfinite(rate) and rate > 0 else None
+
+
 def _natural_key(path: str):
     return [int(t) if t.isdigit() else t.lower() for t in re.split(r"(\d+)", os.path.basename(path))]
 
@@ -150,9 +156,9 @@ class FrameSource:
             if not cap.isOpened():
                 raise InputError(f"cannot open video {source}: not a video file or unsupported codec")
             # Containers may announce no count (0, or a negative sentinel) and no or a nonsensical rate.
-            count, rate = cap.get(cv2.CAP_PROP_FRAME_COUNT), cap.get(cv2.CAP_PROP_FPS)
+            count = cap.get(cv2.CAP_PROP_FRAME_COUNT)
             self.frame_count = int(count) if np.isfinite(count) and count > 0 else 0
-            self.video_fps = float(rate) if np.isfinite(rate) and rate > 0 else None
+            self.video_fps = capture_rate(cap)
             cap.release()
             self.clock = index_clock(fps, "video frame index")[0] if fps else "video container presentation time"
         else:

@@ -21,7 +21,7 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
 from mvoformer.runtime.errors import InputError  # noqa: E402
-from mvoformer.runtime.frames import Frame  # noqa: E402
+from mvoformer.runtime.frames import DEFAULT_FPS, Frame, capture_rate  # noqa: E402
 
 STREAM_PREFIXES = ("rtsp://", "rtsps://", "rtmp://", "http://", "https://", "udp://", "tcp://", "srt://")
 
@@ -50,7 +50,7 @@ class LiveSource:
         self.cap = _capture(source)
         if not self.cap.isOpened():
             raise InputError(f"cannot open the live source {source}: no such camera, or the stream does not answer")
-        self.video_fps = self.cap.get(cv2.CAP_PROP_FPS) or None
+        self.video_fps = capture_rate(self.cap)  # a camera may report 0, NaN or nonsense
         self.skipped = 0  # frames that did not decode: a live source has none to skip, only drops
         self.dropped = 0  # frames that arrived while the tracker was busy
         self._cond = threading.Condition()
@@ -62,7 +62,7 @@ class LiveSource:
 
     @property
     def rate(self) -> float:
-        return self.video_fps or 30.0
+        return self.video_fps or DEFAULT_FPS
 
     def __len__(self) -> int:
         return self.max_frames or 0  # unknown without --max-frames

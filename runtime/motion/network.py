@@ -24,7 +24,7 @@ from mvoformer.runtime.graph_chain import GraphChain
 from mvoformer.runtime.model_dir import ModelError, ModelSpec
 from mvoformer.runtime.motion import PairMotion, StageTimes
 from mvoformer.runtime.motion.binding import DeviceRunner, device_of
-from mvoformer.runtime.precision import PrecisionError, check_providers
+from mvoformer.runtime.precision import Precision, PrecisionError, check_providers
 from mvoformer.runtime.providers import Device, create_session, resolve_providers
 
 

@@ -37,16 +37,13 @@ def evaluate(sequences: Iterable[EvalSequence], models: dict[str, Path], device:
              t_max_diff: float, log=print) -> list[dict]:
     """Per sequence: {name, group, frames, scores: {protocol: {precision: {score: value or None}}}, errors}."""
     specs = {p: load_model_dir(d) for p, d in models.items()}
-    # the accuracy benchmark's methods of the network: behind the back end (what mvo-run gives), and alone
-    runs = {protocol: (lambda seq, spec, method=method: run_and_score(method, seq, spec, device, threads, t_max_diff))
-            for protocol, method in METHODS.items()}
     records = []
     for seq in sequences:
         scores: dict = {p: {} for p in PROTOCOLS}
         errors: dict = {p: {} for p in PROTOCOLS}
         for protocol in PROTOCOLS:
             for precision, spec in specs.items():
-                result = runs[protocol](seq, spec)
+                result = run_and_score(METHODS[protocol], seq, spec, device, threads, t_max_diff)
                 scores[protocol][precision] = {k: result["metrics"][k] for k in SCORES}
                 errors[protocol][precision] = {k: v for k, v in result["errors"].items() if k in SCORES}
         log(f"{seq.name}: " + "; ".join(f"{protocol} {p} ATE {_fmt(s['ate_sim3_m'])}" for protocol in PROTOCOLS

@@ -1,10 +1,10 @@
 """ATE and rotation-error change of a model at reduced precision, on the accuracy benchmark's sequences.
 
 The model (default: the bundled default model) is reduced by ``mvo-export --from-model`` (``_reduced``,
-cached under ``~/.cache/mvoformer/reduced``) to each precision asked for: on the CPU int8, in every graph
-unless ``--speed-checked`` (then only where int8 measured faster on this CPU, as a plain mvo-export keeps
-it; the default model's one graph measured 1.05x on an AVX2 EPYC, at the threshold); fp16 needs a GPU
-``--device``. The sequences and the protocol are those of ``python -m benchmarks.accuracy``
+cached under ``~/.cache/mvoformer/fps/reduced`` with the fps benchmark's reduced models) to each precision
+asked for: on the CPU int8, in every graph unless ``--speed-checked`` (then only where int8 measured faster
+on this CPU, as a plain mvo-export keeps it; the default model's one graph measured 1.05x on an AMD EPYC
+without VNNI/AMX, at the threshold); fp16 needs a GPU ``--device``. The sequences and the protocol are those of ``python -m benchmarks.accuracy``
 (``_accuracy_precision``), with and without the back end; the markdown tables are printed and the JSON
 record (provenance, the models' graphs with their precision records, per-sequence scores, rows, the 5 %
 ATE target) is written.
@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import datetime as dt
 import json
-import os
 import sys
 import time
 from pathlib import Path
@@ -33,6 +32,7 @@ from benchmarks import _accuracy_options as opt
 from benchmarks import _accuracy_precision as acc
 from benchmarks._accuracy_sequences import SHARED_CLIPS, SYNTHETIC_SEED, load_shared, synthetic_set
 from benchmarks._common import ROOT, provenance
+from benchmarks._fps_models import default_cache_root
 from benchmarks._fps_precision import parse
 from benchmarks._reduced import reduced_model
 from benchmarks.classical import parse_size
@@ -43,7 +43,8 @@ HEADINGS = {"benchmark": "Accuracy benchmark protocol (runtime.Odometry with its
 
 
 def cache_root() -> Path:
-    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "mvoformer" / "reduced"
+    """The fps benchmark's cache of reduced models: one reduction of a model serves both benchmarks."""
+    return default_cache_root() / "reduced"
 
 
 def log(message: str) -> None:

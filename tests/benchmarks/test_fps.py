@@ -172,7 +172,8 @@ def test_the_back_end_cost_is_measured_on_both_sides():
     per_round = result["per_round"]
     assert per_round["added_ms_per_frame"] == pytest.approx(
         [b["ms_per_frame"] - n["ms_per_frame"] for b, n in zip(result["runs"]["ba"], result["runs"]["none"])])
-    assert len(per_round["ratio"]) == 2 and result["targets"]["verdict"] in ("met", "not met", "inconclusive")
+    assert len(per_round["ratio"]) == 2 and f"in every round): {result['targets']['verdict']}." in \
+        _fps_backend.markdown(result)  # the printed table states the verdict
 
 
 def test_the_back_end_cost_verdict_needs_every_round():

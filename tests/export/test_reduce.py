@@ -22,6 +22,7 @@ from mvoformer.export.precision_plan import INT8_CANDIDATES, MIN_SPEEDUP
 from mvoformer.export.reduce import Candidate, _choose, reduce_model_dir
 from mvoformer.export.registry import REDUCED_PIPELINE_TOLERANCE, REDUCED_TOLERANCES, graph_specs
 from mvoformer.runtime.contract import MANIFEST_NAME, OPSET, Configuration, FlowSource, Graph
+from mvoformer.runtime.machine import cpu_flags
 from mvoformer.runtime.model_dir import ModelError, load_model_dir, sha256_file
 from mvoformer.runtime.odometry import Odometry
 from mvoformer.runtime.precision import Precision
@@ -93,7 +94,7 @@ def test_the_manifest_records_precision_deviation_calibration_and_the_fp32_sourc
     assert reduction["precision"] == "int8" and "QDQ" in reduction["scheme"] and reduction["speed_check"] is False
     assert reduction["calibration"]["folder"] == str(clip) and reduction["calibration"]["layout"] == "kitti"
     assert len(reduction["calibration"]["pairs"]) == PAIRS and len(reduction["calibration"]["sha256"]) == 64
-    assert reduction["machine"]["cpu_flags"] is not None and reduction["end_to_end"]["pairs"] == PAIRS
+    assert reduction["machine"]["cpu_flags"] == cpu_flags() and reduction["end_to_end"]["pairs"] == PAIRS
     assert 0 < reduction["end_to_end"]["motion"]["rel"] <= REDUCED_PIPELINE_TOLERANCE[Precision.INT8]
     assert reduction["end_to_end"]["within_tolerance"] is True
     for name, entry in manifest["graphs"].items():

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 from pathlib import Path
 
@@ -22,6 +23,8 @@ import numpy as np
 
 from mvoformer.runtime.frames import FrameSource
 from mvoformer.runtime.odometry import Odometry
+
+from benchmarks._common import provenance
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / "benchmarks" / "sample"
@@ -125,10 +128,14 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
-    result = measure(args.rounds, args.passes, args.threads)
-    print(markdown(result))
+    record = provenance()  # date, machine and CPU flags, commit, versions, as every record
+    load = {"start": os.getloadavg()}
+    record.update(measure(args.rounds, args.passes, args.threads))
+    load["end"] = os.getloadavg()
+    record["machine"]["load_average"] = load
+    print(markdown(record))
     if args.json:
-        args.json.write_text(json.dumps(result, indent=1))
+        args.json.write_text(json.dumps(record, indent=1) + "\n")
 
 
 if __name__ == "__main__":

@@ -5,9 +5,7 @@ from __future__ import annotations
 
 import typer
 
-from benchmarks._common import ROOT
-
-SHARED_DATA = ROOT.parent / "shared" / "data"
+from benchmarks._common import SHARED_DATA
 
 SYNTHETIC_SEQUENCES = typer.Option(6, "--synthetic-sequences", help="Synthetic test sequences (0: none).")
 SYNTHETIC_FRAMES = typer.Option(60, "--synthetic-frames", help="Frames per synthetic sequence.")

@@ -20,6 +20,8 @@ from mvoformer.runtime.machine import cpu_flags, cpu_model
 from mvoformer.runtime.version import package_version
 
 ROOT = Path(__file__).resolve().parents[1]
+SAMPLE = ROOT / "benchmarks" / "sample"  # the bundled clip, its intrinsics and ground truth
+SHARED_DATA = ROOT.parent / "shared" / "data"  # the shared real clips, beside the checkout
 
 
 def git_commit(root: Path = ROOT) -> str | None:

@@ -24,10 +24,8 @@ import numpy as np
 from mvoformer.runtime.frames import FrameSource
 from mvoformer.runtime.odometry import Odometry
 
-from benchmarks._common import provenance
+from benchmarks._common import SAMPLE, provenance
 
-ROOT = Path(__file__).resolve().parents[1]
-SAMPLE = ROOT / "benchmarks" / "sample"
 TARGET_MS = 25.0  # issue 10: the back end adds at most 25 ms per frame at 240x320
 TARGET_FPS = 20.0  # ... and the default model stays at 20 FPS or more end to end
 

@@ -13,8 +13,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-SHARED_KITTI = ROOT.parent / "shared" / "data" / "kitti_seq1"
+from benchmarks._common import SHARED_DATA
+
+SHARED_KITTI = SHARED_DATA / "kitti_seq1"
 SYNTHETIC = "synthetic"
 
 

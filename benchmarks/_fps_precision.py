@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mvoformer.export.parity import parity
+from mvoformer.export.parity import parity, rotation_difference_deg
 from mvoformer.runtime.precision import Precision
 
 GPU_DEVICES = ("cuda", "tensorrt")
@@ -53,7 +53,7 @@ def summary(precision: Precision, record: dict, side_summary: dict, motions: dic
     """The record of one reduced precision (see the module docstring)."""
     ms = side_summary["end_to_end"]["median_ms"]
     got, want = motions[side(precision)], motions["ort"]
-    rotation = np.degrees(np.linalg.norm(got[:, 3:] - want[:, 3:], axis=1))
+    rotation = rotation_difference_deg(got, want)
     tch = record.get("torch")
     return {"model": model_record(model_dir), "ort": side_summary,
             "speedup_vs_ort_fp32": record["ort"]["end_to_end"]["median_ms"] / ms,

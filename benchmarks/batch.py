@@ -34,12 +34,11 @@ import typer
 from mvoformer.runtime.datasets.kitti import read_calib
 from mvoformer.runtime.errors import InputError, one_line_errors
 
-from benchmarks._common import ROOT, provenance
+from benchmarks._common import ROOT, SAMPLE, SHARED_DATA, provenance
 from benchmarks._fps_report import load_average
 
 RESULTS = ROOT / "benchmarks" / "results"
-SAMPLE = ROOT / "benchmarks" / "sample"
-KITTI = ROOT.parent / "shared" / "data" / "kitti_seq1"
+KITTI = SHARED_DATA / "kitti_seq1"
 TARGET_RATIO = 1.3  # issue 14: 2 workers on the 2-core machine vs the sequential mvo-run loop
 FILES = ("trajectory.txt", "motions.txt", "plot.png")
 SHARED_NOTE = ("measured on a shared machine (other agents' jobs on the same cores: see load_average); the "

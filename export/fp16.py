@@ -27,9 +27,10 @@ import onnx
 from onnx import TensorProto, helper, numpy_helper
 from onnxruntime.transformers import float16
 
+from mvoformer.export.precision_plan import LEARNED_OPS  # where a coordinate path begins
+
 INTEGER_TYPES = frozenset({TensorProto.INT64, TensorProto.INT32, TensorProto.INT16, TensorProto.INT8,
                            TensorProto.UINT8, TensorProto.UINT16, TensorProto.UINT32, TensorProto.UINT64})
-LEARNED = frozenset({"Conv", "ConvTranspose", "MatMul", "Gemm"})  # where a coordinate path begins
 TO_INDEX = frozenset({"Floor", "Ceil", "Round"})
 
 
@@ -42,7 +43,7 @@ def coordinate_nodes(model: onnx.ModelProto) -> set[str]:
     stack = list(starts)
     while stack:
         node = stack.pop()
-        if node.name in marked or node.op_type in LEARNED:
+        if node.name in marked or node.op_type in LEARNED_OPS:
             continue
         marked.add(node.name)
         stack.extend(producer[i] for i in node.input if i in producer)

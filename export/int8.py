@@ -31,6 +31,8 @@ from onnxruntime.quantization import (CalibrationDataReader, CalibrationMethod, 
                                       quantize_static)
 from onnxruntime.quantization.shape_inference import quant_pre_process
 
+from mvoformer.export.precision_plan import LEARNED_OPS
+
 SCHEME = ("onnxruntime static quantisation, QDQ; int8 weights per output channel in 7 bits (reduce_range), "
           "uint8 activations per tensor, MinMax calibration; the first and last learned layers and all other "
           "operators fp32")
@@ -42,9 +44,6 @@ class _Feeds(CalibrationDataReader):
 
     def get_next(self) -> dict[str, np.ndarray] | None:
         return next(self._next, None)
-
-
-LEARNED = frozenset({"Conv", "ConvTranspose", "Gemm", "MatMul"})
 
 
 def edge_layers(model: onnx.ModelProto, ops: Sequence[str]) -> list[str]:
@@ -59,7 +58,7 @@ def edge_layers(model: onnx.ModelProto, ops: Sequence[str]) -> list[str]:
         if node.op_type in ops and depth == 0:
             first.add(node.name)
         for out in node.output:
-            before[out] = depth + (node.op_type in LEARNED)
+            before[out] = depth + (node.op_type in LEARNED_OPS)
     after: dict[str, int] = {o.name: 0 for o in model.graph.output}  # tensor -> most learned layers to an output
     last = set()
     for node in reversed(model.graph.node):
@@ -70,7 +69,7 @@ def edge_layers(model: onnx.ModelProto, ops: Sequence[str]) -> list[str]:
         if node.op_type in ops and depth == 0:
             last.add(node.name)
         for i in node.input:
-            after[i] = max(after.get(i, 0), depth + (node.op_type in LEARNED))
+            after[i] = max(after.get(i, 0), depth + (node.op_type in LEARNED_OPS))
     return sorted(first | last)
 
 

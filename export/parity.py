@@ -27,6 +27,11 @@ class Parity:
         return {"max_abs": self.max_abs, "scale": self.scale, "rel": self.rel}
 
 
+def rotation_difference_deg(got: np.ndarray, want: np.ndarray) -> np.ndarray:
+    """(P, 6) motions [t, rotvec] -> (P,) degrees between their rotation vectors."""
+    return np.degrees(np.linalg.norm(got[:, 3:] - want[:, 3:], axis=1))
+
+
 def parity(actual: np.ndarray, expected: np.ndarray) -> Parity:
     """Compare two arrays of the same shape (shapes differing is an error, not a large number)."""
     actual = np.asarray(actual, dtype=np.float64)

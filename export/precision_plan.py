@@ -31,6 +31,9 @@ INT8_CANDIDATES: dict[Graph, tuple[tuple[str, ...], ...]] = {
     Graph.DINO: (("Gemm",), ("Gemm", "MatMul")),
     Graph.POSE_NETWORK: (("Conv",), ("Conv", "Gemm"), ("Conv", "Gemm", "MatMul")),
 }
+# The operator types with learned weights: int8's edges are counted in them, fp16's coordinate paths begin
+# where one ends (what comes out of a learned layer is a feature, not a coordinate).
+LEARNED_OPS = frozenset({"Conv", "ConvTranspose", "Gemm", "MatMul"})
 # int8 is kept only where it is at least this much faster than fp32 on the CPU that exports (process CPU
 # time of interleaved runs): below it the difference is within what two runs on a shared machine differ by.
 MIN_SPEEDUP = 1.05

@@ -34,7 +34,7 @@ from mvoformer.export import manifest as mf
 from mvoformer.export.calibration import DEFAULT_PAIRS, CalibrationSet, calibrate
 from mvoformer.export.exporter import ExportError, check_output_dir, install_model_dir
 from mvoformer.export.graph_speed import Speed, compare
-from mvoformer.export.parity import Parity, parity
+from mvoformer.export.parity import Parity, parity, rotation_difference_deg
 from mvoformer.export.precision_plan import FP16_KEEP_OPS, INT8_CANDIDATES, MIN_SPEEDUP
 from mvoformer.export.registry import REDUCED_PIPELINE_TOLERANCE, REDUCED_TOLERANCES
 from mvoformer.runtime.contract import Graph
@@ -71,7 +71,6 @@ class ReducedGraph:
 
 @dataclass(frozen=True)
 class ReduceReport:
-    directory: Path
     graphs: list[ReducedGraph]
     reduction: dict  # the manifest's ``reduction`` entry
 
@@ -117,7 +116,7 @@ def reduce_model_dir(source: str | Path, out: str | Path, precision: Precision |
         install_model_dir(staging, out)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
-    return ReduceReport(out, results, reduction)
+    return ReduceReport(results, reduction)
 
 
 def _reduce_graph(spec: ModelSpec, graph: Graph, precision: Precision, cal: CalibrationSet, staging: Path,
@@ -190,7 +189,7 @@ def _end_to_end(spec: ModelSpec, evaluated: dict[Graph, Path], cal: CalibrationS
     chained = calibrate(numbers, folder, len(cal.source["pairs"]), threads)
     got = np.concatenate([o["motion"] for o in chained.outputs[Graph.POSE_NETWORK]])  # (P, 6)
     want = np.concatenate([o["motion"] for o in cal.outputs[Graph.POSE_NETWORK]])
-    rotation = np.degrees(np.linalg.norm(got[:, 3:] - want[:, 3:], axis=1))
+    rotation = rotation_difference_deg(got, want)
     motion = parity(got, want)
     tolerance = REDUCED_PIPELINE_TOLERANCE[precision]
     return {"pairs": int(len(got)), "motion": motion.as_dict(), "tolerance": tolerance,

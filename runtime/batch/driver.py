@@ -33,7 +33,6 @@ from mvoformer.runtime.version import package_version
 @dataclass(frozen=True)
 class BatchResult:
     report: dict  # what report.json holds
-    report_path: Path
     table: str  # the report as printed
 
     @property
@@ -71,7 +70,7 @@ def run_batch(options: BatchOptions) -> BatchResult:
                           run_seconds=run_seconds, engine=engine, model=str(spec.path), frames_run=frames,
                           frames_per_second=frames / run_seconds if run_seconds > 0 else 0.0, interrupted=interrupted)
     path = out.write_report(report)
-    return BatchResult(report, path, format_table(report) + "\n" + _total_line(report, path))
+    return BatchResult(report, format_table(report) + "\n" + _total_line(report, path))
 
 
 def _run(options: BatchOptions, todo: list[SequenceJob], out: OutputFolder, records: dict[str, dict]

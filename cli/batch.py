@@ -15,6 +15,8 @@ from typing import List, Optional
 import typer
 
 from mvoformer.cli.common import VERSION_OPTION, Command, command_app, run_app
+from mvoformer.cli.run_options import (DEVICE_OPTION, FORMAT_OPTION, SCALE_OPTION, START_OPTION, STRIDE_OPTION,
+                                       T_MAX_DIFF_OPTION)
 from mvoformer.runtime.backend import Backend
 from mvoformer.runtime.batch.options import BatchOptions, Engine
 from mvoformer.runtime.datasets.sequence import DatasetKind
@@ -46,15 +48,14 @@ def batch(
     distortion: Optional[str] = typer.Option(None, "--distortion", help="k1,k2,p1,p2[,k3] for every sequence."),
     model: Optional[Path] = typer.Option(None, "--model", help="Model directory from mvo-export (default: the "
                                          "bundled model); on a cluster, a path every node has."),
-    stride: int = typer.Option(1, "--stride", help="Use every n-th frame."),
-    start: int = typer.Option(0, "--start", help="Index of the first frame used."),
+    stride: int = STRIDE_OPTION,
+    start: int = START_OPTION,
     max_frames: Optional[int] = typer.Option(None, "--max-frames", help="Stop each sequence after this many frames."),
     fps: Optional[float] = typer.Option(None, "--fps", help="Timestamps = index / fps."),
-    fmt: OutputFormat = typer.Option("tum", "--format", help="Trajectory format (tartanair is written in NED)."),
-    device: Device = typer.Option(Device.AUTO, "--device", help="onnxruntime execution provider (falls back to cpu)."),
-    scale: ScaleMode = typer.Option(ScaleMode.NETWORK, "--scale", help="Step lengths: as predicted, 1, or the GT "
-                                    "motion norm of each pair (needs GT)."),
-    t_max_diff: float = typer.Option(0.01, "--t-max-diff", help="Max timestamp difference to match GT poses (s)."),
+    fmt: OutputFormat = FORMAT_OPTION,
+    device: Device = DEVICE_OPTION,
+    scale: ScaleMode = SCALE_OPTION,
+    t_max_diff: float = T_MAX_DIFF_OPTION,
     resize: ResizePolicy = typer.Option(ResizePolicy.COVER, "--resize", help="cover or official (as mvo-run)."),
     backend: Backend = typer.Option(Backend.BA, "--backend", help="ba: bundle adjustment; none: the network's "
                                     "motions chained (as mvo-run)."),

@@ -16,6 +16,8 @@ from typing import Optional
 import typer
 
 from mvoformer.cli.common import VERSION_OPTION, Command, command_app, run_app
+from mvoformer.cli.run_options import (DEVICE_OPTION, FORMAT_OPTION, SCALE_OPTION, START_OPTION, STRIDE_OPTION,
+                                       T_MAX_DIFF_OPTION)
 from mvoformer.runtime.backend import Backend
 from mvoformer.runtime.datasets.sequence import DatasetKind
 from mvoformer.runtime.errors import describe, fail, one_line_errors
@@ -50,28 +52,27 @@ def run(
         None, "--dataset", help="INPUT is a dataset sequence: intrinsics, distortion, timestamps, GT from it."),
     distortion: Optional[str] = typer.Option(None, "--distortion", help="k1,k2,p1,p2[,k3[,k4,k5,k6]] (OpenCV's "
                                              "radial-tangential or rational model)."),
-    stride: int = typer.Option(1, "--stride", help="Use every n-th frame."),
-    start: int = typer.Option(0, "--start", help="Index of the first frame used."),
+    stride: int = STRIDE_OPTION,
+    start: int = START_OPTION,
     max_frames: Optional[int] = typer.Option(None, "--max-frames", help="Stop after this many frames."),
     fps: Optional[float] = typer.Option(
         None, "--fps", help="Timestamps = index / fps (image names that are not timestamps; overrides a video's)."),
     output: Optional[Path] = typer.Option(
         None, "--output", "-o", help="Trajectory file (default: ./<sequence>_traj.txt, overwritten; '-': standard "
         "output, the summary then goes to stderr)."),
-    fmt: OutputFormat = typer.Option("tum", "--format", help="Trajectory format (tartanair is written in NED)."),
+    fmt: OutputFormat = FORMAT_OPTION,
     motions: Optional[Path] = typer.Option(
         None, "--motions", help="Also write the raw motion of every pair: 'tx ty tz rx ry rz' (NED, after pose_std; "
         "'-': standard output)."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Figure of the run: .png, .pdf or .svg (with matplotlib: "
                                         "the trajectory coloured by ATE, the error over time, x/y/z and roll/pitch/yaw; "
                                         "else a top-down PNG)."),
-    device: Device = typer.Option(Device.AUTO, "--device", help="onnxruntime execution provider (falls back to cpu)."),
+    device: Device = DEVICE_OPTION,
     threads: Optional[int] = typer.Option(None, "--threads", help="CPU threads per graph (default: onnxruntime's)."),
     gt: Optional[Path] = typer.Option(None, "--gt", help="Ground truth (TUM, KITTI, TartanAir, EuRoC csv; with "
                                       "--dataset: that dataset's GT file): evaluated at the end."),
-    scale: ScaleMode = typer.Option(ScaleMode.NETWORK, "--scale", help="Step lengths: as predicted, 1, or the GT "
-                                    "motion norm of each pair (needs GT)."),
-    t_max_diff: float = typer.Option(0.01, "--t-max-diff", help="Max timestamp difference to match GT poses (s)."),
+    scale: ScaleMode = SCALE_OPTION,
+    t_max_diff: float = T_MAX_DIFF_OPTION,
     resize: ResizePolicy = typer.Option(ResizePolicy.COVER, "--resize", help="cover: scale to cover the model "
                                         "input, centre-crop; official: upscale only (the official CropCenter)."),
     backend: Backend = typer.Option(Backend.BA, "--backend", help="ba: bundle adjustment over flow tracks (one "

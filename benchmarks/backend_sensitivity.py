@@ -1,0 +1,248 @@
+"""How much the back end's accuracy moves with its settings and with where a clip starts.
+
+One back end result on one clip says little: on the accuracy benchmark's clips a small change (a setting,
+starting the clip two frames later) moves a clip's ATE by a factor of two or more in either direction (the
+monocular scale wanders differently). This tool runs the pipeline once per clip, keeps what the back end
+receives (`RecordingStage`), and replays the back end (`BundleAdjustment`) over it for each configuration
+and each start offset. It prints, per configuration: the geometric mean over offsets of each clip's ATE
+after Sim(3) alignment (no ground-truth scale), their spread (max / min over offsets), the mean rotation
+error per frame, the mean log ATE ratio to the first configuration measured in the same run, and the
+back end's ms per frame. The JSON record (provenance, every run) goes to
+benchmarks/results/backend_sensitivity_<date>.json.
+
+A configuration is a ``;``-separated list of `BackendConfig` fields, nested ones through their field
+name: ``window=8;adjustment.prior_len=1.0;tracks.lk_window=11`` ("" is the default).
+
+    python -m benchmarks.backend_sensitivity "" "map_survival=0.5"
+    python -m benchmarks.backend_sensitivity "" "window=8" --offsets 0,3,6 --skip-shared --synthetic-sequences 2
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime as dt
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import List, Optional
+
+import numpy as np
+import typer
+
+from mvoformer.runtime.backend.stage import BackendConfig, BundleAdjustment
+from mvoformer.runtime.errors import one_line_errors
+from mvoformer.runtime.evaluation import EvaluationError, evaluate
+from mvoformer.runtime.frames import Frame
+from mvoformer.runtime.model_dir import ModelSpec
+from mvoformer.runtime.odometry import Odometry
+from mvoformer.runtime.pose_chain import PoseChain, ScaleMode
+from mvoformer.runtime.run.loop import track_frames
+from mvoformer.runtime.stage import FrameRecord, PassThrough
+from mvoformer.runtime.trajectory import Trajectory
+
+from benchmarks import _accuracy_options as opt
+from benchmarks._accuracy_sequences import SHARED_CLIPS, SYNTHETIC_SEED, EvalSequence, load_shared, synthetic_set
+from benchmarks._common import ROOT, provenance
+from benchmarks.accuracy import load_model
+from benchmarks.classical import parse_size
+
+RESULTS = ROOT / "benchmarks" / "results"
+
+
+class RecordingStage(PassThrough):
+    """The official chaining (``--backend none``) that also keeps every record it is given: what a back end
+    would have received."""
+
+    def __init__(self):
+        self.records: list[FrameRecord] = []
+
+    def push(self, record: FrameRecord):
+        self.records.append(record)
+        return super().push(record)
+
+
+def parse_config(spec: str) -> BackendConfig:
+    """``"window=8;adjustment.prior_len=1.0"`` -> a `BackendConfig`; ValueError naming an unknown field or a
+    value that is not a number."""
+    changes: dict[str, dict] = {}
+    for item in filter(None, (part.strip() for part in spec.split(";"))):
+        name, sep, value = item.partition("=")
+        if not sep:
+            raise ValueError(f"{item!r}: expected name=value")
+        outer, _, inner = name.strip().rpartition(".")
+        try:
+            number = float(value) if any(c in value for c in ".eE") else int(value)
+        except ValueError:
+            raise ValueError(f"{item!r}: {value!r} is not a number") from None
+        changes.setdefault(outer, {})[inner] = number
+    config = BackendConfig()
+    for outer, fields in changes.items():
+        target = getattr(config, outer, None) if outer else config
+        if not dataclasses.is_dataclass(target):
+            raise ValueError(f"{outer!r}: not a group of BackendConfig fields (tracks, adjustment)")
+        known = {f.name for f in dataclasses.fields(target)}
+        unknown = sorted(set(fields) - known)
+        if unknown:
+            raise ValueError(f"{', '.join(unknown)}: not a field of {type(target).__name__} "
+                             f"({', '.join(sorted(known))})")
+        changed = dataclasses.replace(target, **fields)
+        config = dataclasses.replace(config, **{outer: changed}) if outer else changed
+    return config
+
+
+def record_sequence(seq: EvalSequence, spec: ModelSpec, threads: int) -> list[FrameRecord]:
+    """The pipeline once over ``seq`` (network, ``--scale network``): the records a back end receives."""
+    stage = RecordingStage()
+    vo = Odometry(spec, intrinsics=seq.intrinsics, distortion=seq.distortion, threads=threads,
+                  scale=ScaleMode.NETWORK, backend=stage)
+    frames = (Frame(i, float(t), image, f"frame {i}") for i, (image, t) in enumerate(zip(seq.frames, seq.timestamps)))
+    for _ in track_frames(vo, frames):
+        pass
+    return stage.records
+
+
+def replay(records: list[FrameRecord], config: BackendConfig, offset: int = 0) -> tuple[Trajectory, float]:
+    """The back end over ``records[offset:]`` (the first one starts the sequence) -> (trajectory, seconds)."""
+    chosen = records[offset:]
+    chosen = [dataclasses.replace(chosen[0], index=0, pair=None)] + [
+        dataclasses.replace(r, index=i) for i, r in enumerate(chosen[1:], 1)]
+    stage, chain, poses = BundleAdjustment(config), PoseChain(ScaleMode.NETWORK), []
+    t0 = time.perf_counter()
+    for record, motion in [*(f for r in chosen for f in stage.push(r)), *stage.flush()]:
+        poses.append(chain.pose.copy() if motion is None else chain.step(motion))
+    seconds = time.perf_counter() - t0
+    return Trajectory(np.stack(poses), np.array([r.timestamp for r in chosen]), "camera"), seconds
+
+
+def scores(trajectory: Trajectory, gt: Trajectory, t_max_diff: float) -> dict:
+    """ATE after Sim(3) alignment (m) and mean rotation error per frame (deg); None where it cannot be."""
+    out = {}
+    try:
+        out["ate_sim3_m"] = evaluate(trajectory, gt, align="sim3", t_max_diff=t_max_diff)["ate"]["rmse"]
+    except EvaluationError:
+        out["ate_sim3_m"] = None
+    rpe = evaluate(trajectory, gt, align="none", t_max_diff=t_max_diff)["rpe"]
+    out["rpe_rot_deg"] = None if rpe is None else rpe["rot_deg"]["mean"]
+    return out
+
+
+@dataclass(frozen=True)
+class Summary:
+    """One configuration over every clip and offset."""
+
+    spec: str
+    per_clip: dict  # clip -> {"ate": geometric mean over offsets, "spread": max / min, "rot": mean}
+    log_ratio: float | None  # mean over clips and offsets of log(ATE / the first configuration's)
+    ms_per_frame: float
+
+
+def _geomean(values: list[float]) -> float:
+    return float(np.exp(np.mean(np.log(values))))
+
+
+def summarise(spec: str, runs: dict, baseline: dict | None, ms_per_frame: float) -> Summary:
+    """``runs``: (clip, offset) -> scores; ``baseline``: the same for the first configuration."""
+    per_clip = {}
+    for clip in dict.fromkeys(c for c, _ in runs):
+        ate = [s["ate_sim3_m"] for (c, _), s in runs.items() if c == clip and s["ate_sim3_m"]]
+        rot = [s["rpe_rot_deg"] for (c, _), s in runs.items() if c == clip and s["rpe_rot_deg"] is not None]
+        per_clip[clip] = {"ate": _geomean(ate) if ate else None, "spread": max(ate) / min(ate) if ate else None,
+                          "rot": float(np.mean(rot)) if rot else None}
+    ratios = [np.log(s["ate_sim3_m"] / baseline[key]["ate_sim3_m"]) for key, s in runs.items()
+              if baseline and s["ate_sim3_m"] and baseline[key]["ate_sim3_m"]]
+    return Summary(spec, per_clip, float(np.mean(ratios)) if ratios else None, ms_per_frame)
+
+
+def line(summary: Summary) -> str:
+    ratio = "" if summary.log_ratio is None else f" log ATE ratio {summary.log_ratio:+.3f}"
+    clips = " ".join(f"{c}: {v['ate']:.3f} (x{v['spread']:.1f}) {v['rot']:.3f} deg" for c, v in
+                     summary.per_clip.items() if v["ate"] is not None)
+    return f"{summary.spec or 'default'}:{ratio} {summary.ms_per_frame:.1f} ms/frame | {clips}"
+
+
+def sequences(opts) -> list[EvalSequence]:
+    """The accuracy benchmark's moving clips (the static EuRoC clip has no Sim(3) ATE) and synthetic set."""
+    out = []
+    if not opts["skip_shared"]:
+        for clip in SHARED_CLIPS:
+            if not clip.static:
+                try:
+                    out.append(load_shared(opts["data_root"], clip, opts["max_frames"]))
+                except Exception as error:  # noqa: BLE001 - an absent clip is left out, said on stderr
+                    typer.echo(f"{clip.name}: left out: {' '.join(str(error).split())}", err=True)
+    out.extend(synthetic_set(opts["synthetic_sequences"], opts["synthetic_frames"], opts["synthetic_size"],
+                             opts["synthetic_seed"]))
+    return out
+
+
+def run(specs: list[str], offsets: list[int], opts: dict) -> dict:
+    configs = [(s, parse_config(s)) for s in specs]  # every spec checked before any work
+    spec = load_model(opts["model"])
+    records = {}
+    for seq in sequences(opts):
+        records[seq.name] = (record_sequence(seq, spec, opts["threads"]), seq.ground_truth)
+        typer.echo(f"{seq.name}: {len(seq)} frames recorded", err=True)
+    summaries, all_runs, baseline = [], {}, None
+    for text, config in configs:
+        runs, seconds, frames = {}, 0.0, 0
+        for name, (recs, gt) in records.items():
+            for offset in offsets:
+                if offset >= len(recs) - 2:
+                    continue
+                trajectory, dt_ = replay(recs, config, offset)
+                runs[(name, offset)] = scores(trajectory, gt, opts["t_max_diff"])
+                seconds, frames = seconds + dt_, frames + len(trajectory)
+        summary = summarise(text, runs, baseline, 1e3 * seconds / max(frames, 1))
+        baseline = baseline or runs
+        summaries.append(summary)
+        all_runs[text] = {f"{c}@{o}": s for (c, o), s in runs.items()}
+        typer.echo(line(summary))
+    return {**provenance(), "benchmark": "backend_sensitivity", "offsets": offsets,
+            "summaries": [dataclasses.asdict(s) for s in summaries], "runs": all_runs}
+
+
+app = typer.Typer(add_completion=False, pretty_exceptions_enable=False)
+
+
+@app.command()
+@one_line_errors
+def main_command(
+    specs: List[str] = typer.Argument(..., help="Back end configurations (\"\" is the default); the first is "
+                                      "the baseline of the ratios."),
+    offsets: str = typer.Option("0,3,6", "--offsets", help="Comma list of start frames for each clip."),
+    model: Optional[Path] = typer.Option(None, "--model", help="A model directory (default: the bundled model)."),
+    synthetic_sequences: int = opt.SYNTHETIC_SEQUENCES,
+    synthetic_frames: int = opt.SYNTHETIC_FRAMES,
+    synthetic_size: str = opt.SYNTHETIC_SIZE,
+    skip_shared: bool = opt.SKIP_SHARED,
+    data_root: Path = opt.DATA_ROOT,
+    max_frames: Optional[int] = opt.MAX_FRAMES,
+    threads: int = opt.THREADS,
+    json_out: Optional[Path] = typer.Option(None, "--json", help="Record path (default: "
+                                            "benchmarks/results/backend_sensitivity_<date>.json)."),
+) -> None:
+    """Replay the back end under each configuration at each offset; print one line per configuration."""
+    try:
+        starts = [int(x) for x in offsets.split(",") if x.strip()]
+    except ValueError:
+        raise ValueError(f"--offsets {offsets!r}: expected a comma list of frame numbers") from None
+    if not starts or min(starts) < 0:
+        raise ValueError(f"--offsets {offsets!r}: expected frame numbers >= 0")
+    opts = {"model": model, "synthetic_sequences": synthetic_sequences, "synthetic_frames": synthetic_frames,
+            "synthetic_size": parse_size(synthetic_size), "synthetic_seed": SYNTHETIC_SEED,
+            "skip_shared": skip_shared, "data_root": data_root, "max_frames": max_frames, "threads": threads,
+            "t_max_diff": 0.01}
+    record = run(specs, starts, opts)
+    out = json_out or RESULTS / f"backend_sensitivity_{dt.date.today().isoformat()}.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(record, indent=1) + "\n")
+    typer.echo(f"record: {out}")
+
+
+def main() -> None:
+    app()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,72 @@
+"""benchmarks/backend_sensitivity.py: its configurations parse strictly, and its replay of the recorded
+inputs is the runtime's own back end, pose for pose."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from mvoformer.runtime.backend import Backend
+from mvoformer.runtime.backend.stage import BackendConfig
+from mvoformer.runtime.model_dir import load_model_dir
+from mvoformer.runtime.odometry import Odometry
+from mvoformer.runtime.pose_chain import ScaleMode
+
+from benchmarks import backend_sensitivity as bs
+from benchmarks._accuracy_methods import track_all
+from benchmarks._accuracy_sequences import render_synthetic
+
+
+def test_configuration_fields_top_level_and_nested():
+    config = bs.parse_config("window=8; adjustment.prior_len=1.5;tracks.lk_window=11;kf_parallax=12.5")
+    assert (config.window, config.kf_parallax) == (8, 12.5)
+    assert config.adjustment.prior_len == 1.5 and config.tracks.lk_window == 11
+    assert config.adjustment.sigma_px == BackendConfig().adjustment.sigma_px  # the rest untouched
+    assert bs.parse_config("") == BackendConfig()
+
+
+@pytest.mark.parametrize("spec, says", [("windw=8", "windw: not a field of BackendConfig"),
+                                         ("adjustment.sigma=1.0", "sigma: not a field of WindowConfig"),
+                                         ("solver.window=3", "'solver': not a group"),
+                                         ("window=eight", "'eight' is not a number"),
+                                         ("window", "expected name=value")])
+def test_bad_configurations_are_named(spec, says):
+    with pytest.raises(ValueError, match=says):
+        bs.parse_config(spec)
+
+
+def test_a_bad_configuration_is_one_line_before_any_work():
+    result = CliRunner().invoke(bs.app, ["", "windw=8"])
+    assert result.exit_code == 2
+    assert result.output.strip().count("\n") == 0 and "windw" in result.output
+
+
+@pytest.fixture(scope="module")
+def recorded():
+    seq = render_synthetic(0, 14, (240, 320))
+    spec = load_model_dir(None)  # the bundled default model: the configuration the tool measures
+    return seq, spec, bs.record_sequence(seq, spec, threads=2)
+
+
+def test_replay_is_the_runtime_back_end(recorded):
+    seq, spec, records = recorded
+    vo = Odometry(spec, intrinsics=seq.intrinsics, threads=2, scale=ScaleMode.NETWORK, backend=Backend.BA)
+    expected, _, _ = track_all(vo, seq)
+    got, seconds = bs.replay(records, BackendConfig())
+    assert len(records) == len(seq) and seconds > 0
+    assert np.array_equal(got.poses, expected.poses) and np.array_equal(got.timestamps, expected.timestamps)
+
+
+def test_an_offset_starts_the_sequence_later(recorded):
+    seq, _, records = recorded
+    got, _ = bs.replay(records, BackendConfig(), offset=4)
+    assert len(got) == len(seq) - 4 and got.timestamps[0] == seq.timestamps[4]
+    assert np.array_equal(got.poses[0], np.eye(4))
+    s = bs.scores(got, seq.ground_truth, 0.01)
+    assert s["ate_sim3_m"] > 0 and s["rpe_rot_deg"] > 0
+    summary = bs.summarise("x", {("a", 0): s, ("a", 4): dict(s, ate_sim3_m=2 * s["ate_sim3_m"])},
+                           {("a", 0): s, ("a", 4): s}, 1.0)
+    assert summary.per_clip["a"]["spread"] == pytest.approx(2.0)
+    assert summary.per_clip["a"]["ate"] == pytest.approx(np.sqrt(2) * s["ate_sim3_m"])
+    assert summary.log_ratio == pytest.approx(np.log(2) / 2)

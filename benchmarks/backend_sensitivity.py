@@ -13,8 +13,9 @@ benchmarks/results/backend_sensitivity_<date>.json.
 A configuration is a ``;``-separated list of `BackendConfig` fields, nested ones through their field
 name: ``window=8;adjustment.prior_len=1.0;tracks.lk_window=11`` ("" is the default).
 
-    python -m benchmarks.backend_sensitivity "" "map_survival=0.5"
+    python -m benchmarks.backend_sensitivity "" "min_survival=0.6"
     python -m benchmarks.backend_sensitivity "" "window=8" --offsets 0,3,6 --skip-shared --synthetic-sequences 2
+    python -m benchmarks.backend_sensitivity "" "adjustment.max_points=1000" --clip ~/data/kitti07_turn --skip-shared
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ import numpy as np
 import typer
 
 from mvoformer.runtime.backend.stage import BackendConfig, BundleAdjustment
+from mvoformer.runtime.datasets import detect_kind
 from mvoformer.runtime.errors import one_line_errors
 from mvoformer.runtime.evaluation import EvaluationError, evaluate
 from mvoformer.runtime.frames import Frame
@@ -42,7 +44,8 @@ from mvoformer.runtime.stage import FrameRecord, PassThrough
 from mvoformer.runtime.trajectory import Trajectory
 
 from benchmarks import _accuracy_options as opt
-from benchmarks._accuracy_sequences import SHARED_CLIPS, SYNTHETIC_SEED, EvalSequence, load_shared, synthetic_set
+from benchmarks._accuracy_sequences import (SHARED_CLIPS, SYNTHETIC_SEED, EvalSequence, SharedClip, load_shared,
+                                            synthetic_set)
 from benchmarks._common import ROOT, provenance
 from benchmarks.accuracy import load_model
 from benchmarks.classical import parse_size
@@ -162,8 +165,10 @@ def line(summary: Summary) -> str:
 
 
 def sequences(opts) -> list[EvalSequence]:
-    """The accuracy benchmark's moving clips (the static EuRoC clip has no Sim(3) ATE) and synthetic set."""
-    out = []
+    """The accuracy benchmark's moving clips (the static EuRoC clip has no Sim(3) ATE), the dataset folders
+    given with --clip (their layout detected), and the synthetic set."""
+    out = [load_shared(path.parent, SharedClip(path.name, detect_kind(path)), opts["max_frames"])
+           for path in opts["clips"]]
     if not opts["skip_shared"]:
         for clip in SHARED_CLIPS:
             if not clip.static:
@@ -218,6 +223,8 @@ def main_command(
     skip_shared: bool = opt.SKIP_SHARED,
     data_root: Path = opt.DATA_ROOT,
     max_frames: Optional[int] = opt.MAX_FRAMES,
+    clips: List[Path] = typer.Option([], "--clip", help="A dataset folder with ground truth (KITTI, TUM, EuRoC, "
+                                     "TartanAir layouts) to add; repeatable."),
     threads: int = opt.THREADS,
     json_out: Optional[Path] = typer.Option(None, "--json", help="Record path (default: "
                                             "benchmarks/results/backend_sensitivity_<date>.json)."),
@@ -231,7 +238,8 @@ def main_command(
         raise ValueError(f"--offsets {offsets!r}: expected frame numbers >= 0")
     opts = {"model": model, "synthetic_sequences": synthetic_sequences, "synthetic_frames": synthetic_frames,
             "synthetic_size": parse_size(synthetic_size), "synthetic_seed": SYNTHETIC_SEED,
-            "skip_shared": skip_shared, "data_root": data_root, "max_frames": max_frames, "threads": threads,
+            "skip_shared": skip_shared, "data_root": data_root, "max_frames": max_frames, "clips": clips,
+            "threads": threads,
             "t_max_diff": 0.01}
     record = run(specs, starts, opts)
     out = json_out or RESULTS / f"backend_sensitivity_{dt.date.today().isoformat()}.json"

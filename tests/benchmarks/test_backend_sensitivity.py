@@ -3,6 +3,8 @@ inputs is the runtime's own back end, pose for pose."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from typer.testing import CliRunner
@@ -16,6 +18,7 @@ from mvoformer.runtime.pose_chain import ScaleMode
 from benchmarks import backend_sensitivity as bs
 from benchmarks._accuracy_methods import track_all
 from benchmarks._accuracy_sequences import render_synthetic
+from benchmarks._common import SHARED_DATA
 
 
 def test_configuration_fields_top_level_and_nested():
@@ -70,3 +73,25 @@ def test_an_offset_starts_the_sequence_later(recorded):
     assert summary.per_clip["a"]["spread"] == pytest.approx(2.0)
     assert summary.per_clip["a"]["ate"] == pytest.approx(np.sqrt(2) * s["ate_sim3_m"])
     assert summary.log_ratio == pytest.approx(np.log(2) / 2)
+
+
+def test_a_missing_clip_folder_is_one_line(tmp_path):
+    result = CliRunner().invoke(bs.app, ["", "--clip", str(tmp_path / "nowhere"), "--skip-shared",
+                                         "--synthetic-sequences", "0"])
+    assert result.exit_code == 2
+    assert result.output.strip().count("\n") == 0 and "nowhere" in result.output
+
+
+@pytest.mark.skipif(not (SHARED_DATA / "kitti_seq1").is_dir(), reason="../shared/data/kitti_seq1 is not here")
+def test_the_command_on_a_real_clip(tmp_path):
+    out = tmp_path / "record.json"
+    result = CliRunner().invoke(bs.app, ["", "window=4", "--clip", str(SHARED_DATA / "kitti_seq1"), "--skip-shared",
+                                         "--synthetic-sequences", "0", "--max-frames", "16", "--offsets", "0,2",
+                                         "--json", str(out)])
+    assert result.exit_code == 0, result.output
+    record = json.loads(out.read_text())
+    assert [s["spec"] for s in record["summaries"]] == ["", "window=4"]
+    assert set(record["runs"][""]) == {"kitti_seq1@0", "kitti_seq1@2"}
+    assert all(r["ate_sim3_m"] > 0 for r in record["runs"]["window=4"].values())
+    assert record["summaries"][0]["log_ratio"] is None and record["summaries"][1]["log_ratio"] is not None
+    assert record["machine"]["cpus"] and record["offsets"] == [0, 2]

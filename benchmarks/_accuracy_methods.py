@@ -38,6 +38,7 @@ from mvoformer.runtime.motion.classical import ClassicalMotion
 from mvoformer.runtime.odometry import Odometry
 from mvoformer.runtime.pose_chain import ScaleMode
 from mvoformer.runtime.run.loop import PoseLog, track_frames
+from mvoformer.runtime.stage import TrajectoryStage
 from mvoformer.runtime.trajectory import Trajectory
 
 from benchmarks._accuracy_sequences import EvalSequence
@@ -78,7 +79,7 @@ def _backend_details(vo: Odometry) -> dict:
 
 
 def run_network(seq: EvalSequence, spec: ModelSpec, device: str, threads: int,
-                backend: Backend = Backend.NONE) -> MethodRun:
+                backend: Backend | TrajectoryStage = Backend.NONE) -> MethodRun:
     vo = Odometry(spec, intrinsics=seq.intrinsics, distortion=seq.distortion, device=device, threads=threads,
                   scale=ScaleMode.NETWORK, backend=backend)
     trajectory, motions, seconds = track_all(vo, seq)

@@ -34,20 +34,16 @@ import typer
 from mvoformer.runtime.backend.stage import BackendConfig, BundleAdjustment
 from mvoformer.runtime.datasets import detect_kind
 from mvoformer.runtime.errors import one_line_errors
-from mvoformer.runtime.evaluation import EvaluationError, evaluate
-from mvoformer.runtime.frames import Frame
 from mvoformer.runtime.model_dir import ModelSpec
-from mvoformer.runtime.odometry import Odometry
 from mvoformer.runtime.pose_chain import PoseChain, ScaleMode
-from mvoformer.runtime.run.loop import track_frames
 from mvoformer.runtime.stage import FrameRecord, PassThrough
 from mvoformer.runtime.trajectory import Trajectory
 
 from benchmarks import _accuracy_options as opt
-from benchmarks._accuracy_sequences import (SHARED_CLIPS, SYNTHETIC_SEED, EvalSequence, SharedClip, load_shared,
-                                            synthetic_set)
+from benchmarks._accuracy_methods import MethodRun, run_network, score
+from benchmarks._accuracy_sequences import SHARED_CLIPS, EvalSequence, SharedClip, load_shared, synthetic_set
 from benchmarks._common import ROOT, provenance
-from benchmarks.accuracy import load_model
+from benchmarks.accuracy import AccuracyOptions, load_model
 from benchmarks.classical import parse_size
 
 RESULTS = ROOT / "benchmarks" / "results"
@@ -95,39 +91,30 @@ def parse_config(spec: str) -> BackendConfig:
 
 
 def record_sequence(seq: EvalSequence, spec: ModelSpec, threads: int) -> list[FrameRecord]:
-    """The pipeline once over ``seq`` (network, ``--scale network``): the records a back end receives."""
+    """The pipeline once over ``seq`` (the accuracy benchmark's network method, ``--scale network``): the
+    records a back end receives."""
     stage = RecordingStage()
-    vo = Odometry(spec, intrinsics=seq.intrinsics, distortion=seq.distortion, threads=threads,
-                  scale=ScaleMode.NETWORK, backend=stage)
-    frames = (Frame(i, float(t), image, f"frame {i}") for i, (image, t) in enumerate(zip(seq.frames, seq.timestamps)))
-    for _ in track_frames(vo, frames):
-        pass
+    run_network(seq, spec, "auto", threads, stage)
     return stage.records
 
 
-def replay(records: list[FrameRecord], config: BackendConfig, offset: int = 0) -> tuple[Trajectory, float]:
-    """The back end over ``records[offset:]`` (the first one starts the sequence) -> (trajectory, seconds)."""
+def replay(records: list[FrameRecord], config: BackendConfig, offset: int = 0) -> MethodRun:
+    """The back end over ``records[offset:]`` (the first one starts the sequence) -> its run: trajectory,
+    final motions, seconds of the back end alone."""
     chosen = records[offset:]
     chosen = [dataclasses.replace(chosen[0], index=0, pair=None)] + [
         dataclasses.replace(r, index=i) for i, r in enumerate(chosen[1:], 1)]
-    stage, chain, poses = BundleAdjustment(config), PoseChain(ScaleMode.NETWORK), []
+    stage, chain, poses, motions = BundleAdjustment(config), PoseChain(ScaleMode.NETWORK), [], []
     t0 = time.perf_counter()
-    for record, motion in [*(f for r in chosen for f in stage.push(r)), *stage.flush()]:
-        poses.append(chain.pose.copy() if motion is None else chain.step(motion))
+    for _, motion in [*(f for r in chosen for f in stage.push(r)), *stage.flush()]:
+        if motion is None:
+            poses.append(chain.pose)
+        else:
+            poses.append(chain.step(motion))
+            motions.append(motion)
     seconds = time.perf_counter() - t0
-    return Trajectory(np.stack(poses), np.array([r.timestamp for r in chosen]), "camera"), seconds
-
-
-def scores(trajectory: Trajectory, gt: Trajectory, t_max_diff: float) -> dict:
-    """ATE after Sim(3) alignment (m) and mean rotation error per frame (deg); None where it cannot be."""
-    out = {}
-    try:
-        out["ate_sim3_m"] = evaluate(trajectory, gt, align="sim3", t_max_diff=t_max_diff)["ate"]["rmse"]
-    except EvaluationError:
-        out["ate_sim3_m"] = None
-    rpe = evaluate(trajectory, gt, align="none", t_max_diff=t_max_diff)["rpe"]
-    out["rpe_rot_deg"] = None if rpe is None else rpe["rot_deg"]["mean"]
-    return out
+    trajectory = Trajectory(np.stack(poses), np.array([r.timestamp for r in chosen]), "camera")
+    return MethodRun(trajectory, np.asarray(motions).reshape(-1, 6), seconds)
 
 
 @dataclass(frozen=True)
@@ -164,29 +151,31 @@ def line(summary: Summary) -> str:
     return f"{summary.spec or 'default'}:{ratio} {summary.ms_per_frame:.1f} ms/frame | {clips}"
 
 
-def sequences(opts) -> list[EvalSequence]:
-    """The accuracy benchmark's moving clips (the static EuRoC clip has no Sim(3) ATE), the dataset folders
-    given with --clip (their layout detected), and the synthetic set."""
-    out = [load_shared(path.parent, SharedClip(path.name, detect_kind(path)), opts["max_frames"])
-           for path in opts["clips"]]
-    if not opts["skip_shared"]:
+MOVING_CLIPS = tuple(c.name for c in SHARED_CLIPS if not c.static)  # the static EuRoC clip has no Sim(3) ATE
+
+
+def sequences(opts: AccuracyOptions, clips: list[Path]) -> list[EvalSequence]:
+    """The dataset folders given with --clip (their layout detected), the accuracy benchmark's shared clips
+    named in ``opts.datasets``, and its synthetic set."""
+    out = [load_shared(path.parent, SharedClip(path.name, detect_kind(path)), opts.max_frames) for path in clips]
+    if not opts.skip_shared:
         for clip in SHARED_CLIPS:
-            if not clip.static:
+            if clip.name in opts.datasets:
                 try:
-                    out.append(load_shared(opts["data_root"], clip, opts["max_frames"]))
+                    out.append(load_shared(opts.data_root, clip, opts.max_frames))
                 except Exception as error:  # noqa: BLE001 - an absent clip is left out, said on stderr
                     typer.echo(f"{clip.name}: left out: {' '.join(str(error).split())}", err=True)
-    out.extend(synthetic_set(opts["synthetic_sequences"], opts["synthetic_frames"], opts["synthetic_size"],
-                             opts["synthetic_seed"]))
+    out.extend(synthetic_set(opts.synthetic_sequences, opts.synthetic_frames, opts.synthetic_size,
+                             opts.synthetic_seed))
     return out
 
 
-def run(specs: list[str], offsets: list[int], opts: dict) -> dict:
+def run(specs: list[str], offsets: list[int], opts: AccuracyOptions, clips: list[Path] = ()) -> dict:
     configs = [(s, parse_config(s)) for s in specs]  # every spec checked before any work
-    spec = load_model(opts["model"])
+    spec = load_model(opts.model)
     records = {}
-    for seq in sequences(opts):
-        records[seq.name] = (record_sequence(seq, spec, opts["threads"]), seq.ground_truth)
+    for seq in sequences(opts, list(clips)):
+        records[seq.name] = (record_sequence(seq, spec, opts.threads), seq.ground_truth)
         typer.echo(f"{seq.name}: {len(seq)} frames recorded", err=True)
     summaries, all_runs, baseline = [], {}, None
     for text, config in configs:
@@ -195,9 +184,10 @@ def run(specs: list[str], offsets: list[int], opts: dict) -> dict:
             for offset in offsets:
                 if offset >= len(recs) - 2:
                     continue
-                trajectory, dt_ = replay(recs, config, offset)
-                runs[(name, offset)] = scores(trajectory, gt, opts["t_max_diff"])
-                seconds, frames = seconds + dt_, frames + len(trajectory)
+                replayed = replay(recs, config, offset)
+                values = score(replayed, gt, opts.t_max_diff)[0]
+                runs[(name, offset)] = {k: values[k] for k in ("ate_sim3_m", "rpe_rot_deg")}
+                seconds, frames = seconds + replayed.seconds, frames + len(replayed.trajectory)
         summary = summarise(text, runs, baseline, 1e3 * seconds / max(frames, 1))
         baseline = baseline or runs
         summaries.append(summary)
@@ -236,12 +226,10 @@ def main_command(
         raise ValueError(f"--offsets {offsets!r}: expected a comma list of frame numbers") from None
     if not starts or min(starts) < 0:
         raise ValueError(f"--offsets {offsets!r}: expected frame numbers >= 0")
-    opts = {"model": model, "synthetic_sequences": synthetic_sequences, "synthetic_frames": synthetic_frames,
-            "synthetic_size": parse_size(synthetic_size), "synthetic_seed": SYNTHETIC_SEED,
-            "skip_shared": skip_shared, "data_root": data_root, "max_frames": max_frames, "clips": clips,
-            "threads": threads,
-            "t_max_diff": 0.01}
-    record = run(specs, starts, opts)
+    opts = AccuracyOptions(model, synthetic_sequences, synthetic_frames, parse_size(synthetic_size),
+                           threads=threads, skip_shared=skip_shared, data_root=data_root, datasets=MOVING_CLIPS,
+                           max_frames=max_frames)
+    record = run(specs, starts, opts, clips)
     out = json_out or RESULTS / f"backend_sensitivity_{dt.date.today().isoformat()}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(record, indent=1) + "\n")

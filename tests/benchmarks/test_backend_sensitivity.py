@@ -16,7 +16,7 @@ from mvoformer.runtime.odometry import Odometry
 from mvoformer.runtime.pose_chain import ScaleMode
 
 from benchmarks import backend_sensitivity as bs
-from benchmarks._accuracy_methods import track_all
+from benchmarks._accuracy_methods import score, track_all
 from benchmarks._accuracy_sequences import render_synthetic
 from benchmarks._common import SHARED_DATA
 
@@ -56,17 +56,18 @@ def test_replay_is_the_runtime_back_end(recorded):
     seq, spec, records = recorded
     vo = Odometry(spec, intrinsics=seq.intrinsics, threads=2, scale=ScaleMode.NETWORK, backend=Backend.BA)
     expected, _, _ = track_all(vo, seq)
-    got, seconds = bs.replay(records, BackendConfig())
-    assert len(records) == len(seq) and seconds > 0
-    assert np.array_equal(got.poses, expected.poses) and np.array_equal(got.timestamps, expected.timestamps)
+    got = bs.replay(records, BackendConfig())
+    assert len(records) == len(seq) and got.seconds > 0
+    assert np.array_equal(got.trajectory.poses, expected.poses)
+    assert np.array_equal(got.trajectory.timestamps, expected.timestamps)
 
 
 def test_an_offset_starts_the_sequence_later(recorded):
     seq, _, records = recorded
-    got, _ = bs.replay(records, BackendConfig(), offset=4)
-    assert len(got) == len(seq) - 4 and got.timestamps[0] == seq.timestamps[4]
-    assert np.array_equal(got.poses[0], np.eye(4))
-    s = bs.scores(got, seq.ground_truth, 0.01)
+    got = bs.replay(records, BackendConfig(), offset=4)
+    assert len(got.trajectory) == len(seq) - 4 and got.trajectory.timestamps[0] == seq.timestamps[4]
+    assert np.array_equal(got.trajectory.poses[0], np.eye(4)) and got.motions.shape == (len(seq) - 5, 6)
+    s = score(got, seq.ground_truth, 0.01)[0]
     assert s["ate_sim3_m"] > 0 and s["rpe_rot_deg"] > 0
     summary = bs.summarise("x", {("a", 0): s, ("a", 4): dict(s, ate_sim3_m=2 * s["ate_sim3_m"])},
                            {("a", 0): s, ("a", 4): s}, 1.0)

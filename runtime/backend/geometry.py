@@ -33,7 +33,11 @@ def depths(pose: np.ndarray, points: np.ndarray) -> np.ndarray:
 
 def reprojection_px(pose: np.ndarray, points: np.ndarray, xy: np.ndarray, k: np.ndarray) -> np.ndarray:
     """(N,) pixel distance between world points (N, 3) projected into a camera and their tracks (N, 2)."""
-    cw = world_to_camera(pose)
+    return _reprojection_cw(world_to_camera(pose), points, xy, k)
+
+
+def _reprojection_cw(cw: np.ndarray, points: np.ndarray, xy: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """`reprojection_px` from the (4, 4) world-to-camera transform."""
     return np.linalg.norm(project(points @ cw[:3, :3].T + cw[:3, 3], k) - xy, axis=1)
 
 
@@ -90,22 +94,20 @@ def solve_pnp(points: np.ndarray, xy: np.ndarray, k: np.ndarray, predicted: np.n
     cw = world_to_camera(predicted)
     rvec, _ = cv2.Rodrigues(cw[:3, :3])
     tvec = cw[:3, 3].copy().reshape(3, 1)
-    if np.median(reprojection_px(predicted, points, xy, k)) > limit_px:
+    if np.median(_reprojection_cw(cw, points, xy, k)) > limit_px:
         ok, rvec, tvec, inl = cv2.solvePnPRansac(points, xy, k, None, reprojectionError=limit_px,
                                                   iterationsCount=100, flags=cv2.SOLVEPNP_EPNP)
         if not ok or inl is None or len(inl) < min_points:
             return None, none
     keep = np.ones(points.shape[0], bool)
-    pose = predicted
     for _ in range(3):
         ok, rvec, tvec = cv2.solvePnP(points[keep], xy[keep], k, None, rvec, tvec, useExtrinsicGuess=True,
                                       flags=cv2.SOLVEPNP_ITERATIVE)
         if not ok:
             return None, none
-        cam = np.eye(4)
+        cam = np.eye(4)  # world-to-camera, as PnP solves it: the reprojections need no inversion
         cam[:3, :3], cam[:3, 3] = cv2.Rodrigues(rvec)[0], tvec.reshape(3)
-        pose = world_to_camera(cam)
-        keep = reprojection_px(pose, points, xy, k) <= limit_px
+        keep = _reprojection_cw(cam, points, xy, k) <= limit_px
         if keep.sum() < min_points:
             return None, none
-    return pose, ~keep
+    return world_to_camera(cam), ~keep

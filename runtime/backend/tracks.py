@@ -4,9 +4,12 @@ A track starts on a corner (OpenCV's minimum-eigenvalue response, the strongest 
 spread over the image and their number is bounded by the grid). Each new frame moves it by the flow
 t-1 -> t sampled at its position (bilinear), then Lucas-Kanade (OpenCV) refines that guess between the two
 frames: chained dense flow drifts (DIS underestimates motion by 0.5-2 % on our synthetic scenes, which
-compounds into scale shrinkage), a patch alignment on the images does not. A track ends where it leaves the
-image, where LK fails or wanders off the flow's guess, where LK run backwards does not bring it back
-(forward-backward check), where a backward flow (when the source has one) disagrees, or where the pose
+compounds into scale shrinkage), a patch alignment on the images does not. LK's result is then refined once
+more by aligning the patch the track started on under an affine warp (`patches`), so that the steps' errors
+do not add up along the track; where that alignment fails (a poor match, a jump away from LK's position, a
+patch that collapsed) the track keeps LK's position and its template starts again there. A track ends where
+it leaves the image, where LK fails or wanders off the flow's guess, where LK run backwards does not bring it
+back (forward-backward check), where a backward flow (when the source has one) disagrees, or where the pose
 network's uncertainty is high.
 """
 
@@ -17,6 +20,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from mvoformer.runtime.backend.patches import AffinePatches
 from mvoformer.runtime.motion import flow_hw2
 
 REFERENCE_WIDTH = 320.0  # pixel thresholds below are for this image width and scale with it
@@ -32,6 +36,11 @@ class TrackConfig:
     max_lk_shift: float = 2.0  # px between the flow's guess and LK's refinement
     fb_threshold: float = 0.75  # px: forward-backward disagreement that ends a track
     max_uncertainty: float = 1.5  # U of the pose network's uncertainty map (full model) above which tracks end
+    template: int = 15  # px: side of the affine template each track is aligned with (0: LK alone)
+    template_iterations: int = 12
+    min_ncc: float = 0.7  # normalised cross-correlation an aligned template needs
+    max_template_shift: float = 3.0  # px between LK's position and the aligned template's
+    max_area_change: float = 3.5  # factor by which a template's area may grow (or, inverted, shrink)
 
 
 def sample(field: np.ndarray, xy: np.ndarray) -> np.ndarray:
@@ -60,6 +69,7 @@ class Tracks:
         self.px = self.width / REFERENCE_WIDTH
         self.cell = max(4, int(round(config.cell * self.px)))
         self.window = max(5, int(round(config.lk_window * self.px)) | 1)
+        self.patches = AffinePatches(max(5, int(round(config.template * self.px)) | 1)) if config.template else None
         self.ids = np.zeros(0, np.int64)
         self.xy = np.zeros((0, 2))
         self.prev_xy = np.zeros((0, 2))
@@ -74,6 +84,8 @@ class Tracks:
 
     def _keep(self, keep: np.ndarray) -> None:
         self.ids, self.xy, self.prev_xy = self.ids[keep], self.xy[keep], self.prev_xy[keep]
+        if self.patches is not None:
+            self.patches.keep(keep)
 
     def _inside(self, xy: np.ndarray) -> np.ndarray:
         b = self.config.border
@@ -98,6 +110,8 @@ class Tracks:
             keep &= (ok1.ravel() == 1) & (ok2.ravel() == 1)
             keep &= np.linalg.norm(new - guess, axis=1) <= c.max_lk_shift * self.px
             keep &= np.linalg.norm(back.reshape(-1, 2) - self.xy, axis=1) <= c.fb_threshold * self.px
+            if self.patches is not None:
+                new = self._align_templates(grey, new)
         keep &= self._inside(new)
         if flow_back is not None:
             returned = new + sample(flow_hw2(flow_back), new)
@@ -106,6 +120,20 @@ class Tracks:
             keep &= sample_map(uncertainty, new, (self.height, self.width)) <= c.max_uncertainty
         self.prev_xy, self.xy = self.xy, new
         self._keep(keep)
+
+    def _align_templates(self, grey: np.ndarray, xy: np.ndarray) -> np.ndarray:
+        """LK's positions (N, 2) refined by the tracks' templates; templates that fail start again there."""
+        c = self.config
+        image = grey.astype(np.float32)
+        warps, ncc = self.patches.align(image, xy, c.template_iterations)
+        area = np.linalg.det(warps[:, :, :2].astype(np.float64))
+        ok = (ncc >= c.min_ncc) & (area > 1.0 / c.max_area_change) & (area < c.max_area_change)
+        ok &= np.linalg.norm(warps[:, :, 2] - xy, axis=1) <= c.max_template_shift * self.px
+        xy = np.where(ok[:, None], warps[:, :, 2].astype(np.float64), xy)
+        self.patches.warps = np.where(ok[:, None, None], warps, self.patches.warps)
+        if not ok.all():
+            self.patches.restart(image, xy[~ok], ~ok)
+        return xy
 
     def kill(self, ids: np.ndarray) -> None:
         if ids.size:
@@ -133,3 +161,5 @@ class Tracks:
         self.ids = np.concatenate([self.ids, ids])
         self.xy = np.concatenate([self.xy, xy])
         self.prev_xy = np.concatenate([self.prev_xy, xy])
+        if self.patches is not None:
+            self.patches.add(grey.astype(np.float32), xy)

@@ -29,8 +29,11 @@ class WindowConfig:
     huber: float = 1.5  # in sigmas
     prior_rot_deg: float = 1.0  # the network's rotation, per frame between the keyframes (sqrt-grown)
     prior_dir_deg: float = 10.0  # the network's translation direction, per keyframe step
-    prior_len: float = 0.5  # the network's translation length at the trajectory's scale, relative
-    max_points: int = 300
+    # the network's translation length at the trajectory's scale, relative: loose, since the network's lengths
+    # are arbitrary and the template-refined tracks carry the scale better (replays: 0.5 -> 1.0 with 600
+    # landmarks, mean log ATE -0.18 over 13 clips x 3 offsets)
+    prior_len: float = 1.0
+    max_points: int = 600  # landmarks per adjustment, the most seen first
     iterations: int = 5
 
 

@@ -36,7 +36,9 @@ class TrackConfig:
     max_lk_shift: float = 2.0  # px between the flow's guess and LK's refinement
     fb_threshold: float = 0.75  # px: forward-backward disagreement that ends a track
     max_uncertainty: float = 1.5  # U of the pose network's uncertainty map (full model) above which tracks end
-    template: int = 15  # px: side of the affine template each track is aligned with (0: LK alone)
+    # px at any frame size (0: LK alone): small enough for an affine warp to fit the scene under it; scaled with
+    # the width it was worse (KITTI's native 493x370 crop and a 480x640 upsampling, replays: ATE 1.7x, 2.4x)
+    template: int = 15
     template_iterations: int = 12
     min_ncc: float = 0.7  # normalised cross-correlation an aligned template needs
     max_template_shift: float = 3.0  # px between LK's position and the aligned template's
@@ -69,7 +71,7 @@ class Tracks:
         self.px = self.width / REFERENCE_WIDTH
         self.cell = max(4, int(round(config.cell * self.px)))
         self.window = max(5, int(round(config.lk_window * self.px)) | 1)
-        self.patches = AffinePatches(max(5, int(round(config.template * self.px)) | 1)) if config.template else None
+        self.patches = AffinePatches(max(5, config.template | 1)) if config.template else None
         self.ids = np.zeros(0, np.int64)
         self.xy = np.zeros((0, 2))
         self.prev_xy = np.zeros((0, 2))

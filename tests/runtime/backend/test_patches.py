@@ -98,3 +98,9 @@ def test_a_template_that_no_longer_matches_starts_again_and_its_track_lives_on()
     original.add(frames[0].astype(np.float32), tracks.xy[alive])
     assert np.median(now) > 0.9  # restarted on recent frames
     assert np.median(original.align(last, tracks.xy[alive], 12)[1]) < 0.5  # the first frame's would not match
+
+
+def test_the_template_keeps_its_pixel_size_at_any_frame_size():
+    """At 480x640 a template covers a quarter of the scene it covers at 240x320: an affine warp fits it better."""
+    assert Tracks((480, 640)).patches.offsets.shape[1] == Tracks((H, W)).patches.offsets.shape[1] == 15 * 15
+    assert Tracks((H, W), TrackConfig(template=0)).patches is None

@@ -32,6 +32,23 @@ def _normalised(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return values / rms, rms
 
 
+class _Frame:
+    """One frame as the templates read it: float32 intensities, and their gradients once a template is taken
+    on it (alignment, restarts and new tracks of a frame share them)."""
+
+    def __init__(self, grey: np.ndarray):
+        self.grey = grey
+        self.values = grey.astype(np.float32)
+        self._gradients: tuple[np.ndarray, np.ndarray] | None = None
+
+    @property
+    def gradients(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._gradients is None:
+            self._gradients = (cv2.Scharr(self.values, cv2.CV_32F, 1, 0) / 32.0,
+                               cv2.Scharr(self.values, cv2.CV_32F, 0, 1) / 32.0)
+        return self._gradients
+
+
 class AffinePatches:
     """Templates of N tracks, in the tracks' order: warps (N, 2, 3) from template offsets to the newest image,
     normalised template intensities (N, P2) and the Gauss-Newton gain (N, 6, P2) of each."""
@@ -43,6 +60,13 @@ class AffinePatches:
         self.warps = np.zeros((0, 2, 3), np.float32)
         self.templates = np.zeros((0, gx.size), np.float32)
         self.gains = np.zeros((0, 6, gx.size), np.float32)
+        self._frame: _Frame | None = None
+
+    def _read(self, grey: np.ndarray) -> _Frame:
+        """The (H, W) image as a `_Frame`, the same one for every call on the same array."""
+        if self._frame is None or self._frame.grey is not grey:
+            self._frame = _Frame(grey)
+        return self._frame
 
     def __len__(self) -> int:
         return self.warps.shape[0]
@@ -57,15 +81,17 @@ class AffinePatches:
         xy = warps @ self.offsets  # (N, 2, P2)
         return cv2.remap(image, xy[:, 0], xy[:, 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 
-    def templated(self, image: np.ndarray, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Templates centred on (n, 2) pixels of a float32 image: (warps, templates, gains) for them."""
+    def templated(self, grey: np.ndarray, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Templates centred on (n, 2) pixels of an (H, W) image: (warps, templates, gains) for them."""
+        frame = self._read(grey)
+        image, (image_gx, image_gy) = frame.values, frame.gradients
         n = xy.shape[0]
         warps = np.zeros((n, 2, 3), np.float32)
         warps[:, 0, 0] = warps[:, 1, 1] = 1.0
         warps[:, :, 2] = xy
         templates, rms = _normalised(self._sample(image, warps))
-        gx = self._sample(cv2.Scharr(image, cv2.CV_32F, 1, 0) / 32.0, warps) / rms  # (n, P2)
-        gy = self._sample(cv2.Scharr(image, cv2.CV_32F, 0, 1) / 32.0, warps) / rms
+        gx = self._sample(image_gx, warps) / rms  # (n, P2)
+        gy = self._sample(image_gy, warps) / rms
         x, y = self.offsets[0], self.offsets[1]
         # d(warped offset) / d(a11, a12, a21, a22, tx, ty), times the image gradient
         steepest = np.stack([gx * x, gx * y, gy * x, gy * y, gx, gy], axis=1)  # (n, 6, P2)
@@ -73,20 +99,21 @@ class AffinePatches:
         gains = np.linalg.pinv(hessian.astype(np.float64)).astype(np.float32) @ steepest
         return warps, templates, gains
 
-    def add(self, image: np.ndarray, xy: np.ndarray) -> None:
-        warps, templates, gains = self.templated(image, xy)
+    def add(self, grey: np.ndarray, xy: np.ndarray) -> None:
+        warps, templates, gains = self.templated(grey, xy)
         self.warps = np.concatenate([self.warps, warps])
         self.templates = np.concatenate([self.templates, templates])
         self.gains = np.concatenate([self.gains, gains])
 
-    def restart(self, image: np.ndarray, xy: np.ndarray, which: np.ndarray) -> None:
+    def restart(self, grey: np.ndarray, xy: np.ndarray, which: np.ndarray) -> None:
         """New templates for the tracks ``which`` (boolean), at their pixels ``xy`` (n, 2) of this image."""
-        self.warps[which], self.templates[which], self.gains[which] = self.templated(image, xy)
+        self.warps[which], self.templates[which], self.gains[which] = self.templated(grey, xy)
 
-    def align(self, image: np.ndarray, xy: np.ndarray, iterations: int) -> tuple[np.ndarray, np.ndarray]:
-        """Each template aligned to the float32 image, starting from its last warp moved to the guess
+    def align(self, grey: np.ndarray, xy: np.ndarray, iterations: int) -> tuple[np.ndarray, np.ndarray]:
+        """Each template aligned to the (H, W) image, starting from its last warp moved to the guess
         ``xy`` (N, 2): the new warps (N, 2, 3) (their centres are ``[:, :, 2]``) and the normalised
         cross-correlation there (N,). The caller stores the warps it keeps in ``warps``."""
+        image = self._read(grey).values
         warps = self.warps.copy()
         warps[:, :, 2] = xy
         start = warps.copy()

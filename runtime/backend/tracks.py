@@ -113,7 +113,7 @@ class Tracks:
             keep &= np.linalg.norm(new - guess, axis=1) <= c.max_lk_shift * self.px
             keep &= np.linalg.norm(back.reshape(-1, 2) - self.xy, axis=1) <= c.fb_threshold * self.px
             if self.patches is not None:
-                new = self._align_templates(grey, new)
+                new = self._align_templates(grey, new, keep)
         keep &= self._inside(new)
         if flow_back is not None:
             returned = new + sample(flow_hw2(flow_back), new)
@@ -123,18 +123,19 @@ class Tracks:
         self.prev_xy, self.xy = self.xy, new
         self._keep(keep)
 
-    def _align_templates(self, grey: np.ndarray, xy: np.ndarray) -> np.ndarray:
-        """LK's positions (N, 2) refined by the tracks' templates; templates that fail start again there."""
+    def _align_templates(self, grey: np.ndarray, xy: np.ndarray, alive: np.ndarray) -> np.ndarray:
+        """LK's positions (N, 2) refined by the tracks' templates; failed templates of tracks still ``alive``
+        (N,) start again there (the others end in this frame)."""
         c = self.config
-        image = grey.astype(np.float32)
-        warps, ncc = self.patches.align(image, xy, c.template_iterations)
+        warps, ncc = self.patches.align(grey, xy, c.template_iterations)
         area = np.linalg.det(warps[:, :, :2].astype(np.float64))
         ok = (ncc >= c.min_ncc) & (area > 1.0 / c.max_area_change) & (area < c.max_area_change)
         ok &= np.linalg.norm(warps[:, :, 2] - xy, axis=1) <= c.max_template_shift * self.px
         xy = np.where(ok[:, None], warps[:, :, 2].astype(np.float64), xy)
         self.patches.warps = np.where(ok[:, None, None], warps, self.patches.warps)
-        if not ok.all():
-            self.patches.restart(image, xy[~ok], ~ok)
+        again = ~ok & alive
+        if again.any():
+            self.patches.restart(grey, xy[again], again)
         return xy
 
     def kill(self, ids: np.ndarray) -> None:
@@ -164,4 +165,4 @@ class Tracks:
         self.xy = np.concatenate([self.xy, xy])
         self.prev_xy = np.concatenate([self.prev_xy, xy])
         if self.patches is not None:
-            self.patches.add(grey.astype(np.float32), xy)
+            self.patches.add(grey, xy)

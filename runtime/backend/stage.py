@@ -8,8 +8,8 @@ cut) the pose follows the tracks' rotation and the network's translation, and a 
 essential matrix once there is parallax again; its baseline gets the network's length at the
 trajectory's scale, so the scale carries over.
 
-Latency: frames between two keyframes are final once the later one is among the window's two fixed
-keyframes (``window - 2`` keyframes later); their poses are then solved again on the landmarks as the
+Latency: frames between two keyframes are final once the later one is among the window's fixed keyframes
+(``window - held`` keyframes later: 5 by default); their poses are then solved again on the landmarks as the
 window left them. A frame is final at the latest ``max_latency`` frames after it arrived (standstill and
 pure rotation make no keyframes). ``flush`` hands out the rest as it stands.
 """
@@ -35,7 +35,7 @@ from mvoformer.runtime.stage import Final, FrameRecord
 class BackendConfig:
     """Pixel values are for 320 px wide frames and scale with the width."""
 
-    window: int = 6  # keyframes adjusted together (the oldest two held fixed)
+    window: int = 6  # keyframes adjusted together (the oldest held fixed: `WindowConfig.held`)
     max_latency: int = 40  # frames: the most a pose waits before it is final
     kf_parallax: float = 16.0  # px: parallax (75th percentile of the tracks) that makes a keyframe
     init_parallax: float = 10.0  # px: parallax a new map needs between its first two keyframes
@@ -133,7 +133,7 @@ class BundleAdjustment:
     def describe(self) -> str:
         c = self.config
         return (f"ba: sliding-window bundle adjustment over flow tracks (GTSAM), {c.window} keyframes; a pose is "
-                f"final {c.window - 2} keyframes after its own, at most {c.max_latency} frames later")
+                f"final {c.window - c.adjustment.held} keyframes after its own, at most {c.max_latency} frames later")
 
     def summary(self) -> str | None:
         s = self.stats
@@ -333,10 +333,10 @@ class BundleAdjustment:
 
     # ------------------------------------------------------------------ output
     def _final(self) -> Final:
-        """The frames no adjustment will move again (both their keyframes fixed), and any older than
+        """The frames no adjustment will move again (both their keyframes held), and any older than
         ``max_latency``."""
         kfs = self.keyframes
-        fixed = kfs[1].frame if len(kfs) >= 3 else kfs[0].frame
+        fixed = kfs[min(self.config.adjustment.held, len(kfs) - 1) - 1].frame
         final = []
         newest = self.pending[-1].frame if self.pending else -1
         while self.pending:

@@ -7,8 +7,9 @@ Variables: the window's keyframe poses (camera-to-world Pose3) and the landmarks
 - the network's motion between consecutive keyframes as a prior (BetweenFactorPose3): its rotation, the
   direction of its translation, and its length at the trajectory's scale, each with its own sigma (a
   covariance long along the measured direction: the network is trained on directions only);
-- the gauge: the two oldest keyframes fixed (their distance carries the trajectory's scale from earlier
-  windows); a two-keyframe window fixes the first and keeps the distance between them.
+- the gauge: the oldest keyframe fixed and its distance to the next kept (that distance carries the
+  trajectory's scale from earlier windows; the next keyframe's direction from it stays free, so a pose the
+  window got slightly wrong when it was young is still corrected); ``held=2`` fixes both instead.
 """
 
 from __future__ import annotations
@@ -25,7 +26,9 @@ POINT_KEY = 1 << 32  # landmark keys follow the pose keys 0, 1, ... of the windo
 
 @dataclass(frozen=True)
 class WindowConfig:
-    sigma_px: float = 1.0  # reprojection sigma, px at 320 px width
+    # reprojection sigma, px at 320 px width; it weighs the tracks against the network's priors (replays of
+    # 13 clips x 3 offsets, mean log ATE: 1.0 -> 0.5 -0.05 alone, -0.18 with held 1)
+    sigma_px: float = 0.5
     huber: float = 1.5  # in sigmas
     prior_rot_deg: float = 1.0  # the network's rotation, per frame between the keyframes (sqrt-grown)
     prior_dir_deg: float = 10.0  # the network's translation direction, per keyframe step
@@ -35,6 +38,9 @@ class WindowConfig:
     prior_len: float = 1.0
     max_points: int = 600  # landmarks per adjustment, the most seen first
     iterations: int = 5
+    # keyframes held fixed: 1 holds the oldest and its distance to the next (the scale), so the second one
+    # still turns and swings with the window; 2 holds both (replays: 2 -> 1 -0.05 alone, -0.18 with sigma 0.5)
+    held: int = 1
 
 
 def _pose3(m: np.ndarray) -> gtsam.Pose3:
@@ -85,10 +91,10 @@ def adjust(keyframes: list[Keyframe], points: dict[int, np.ndarray], k: np.ndarr
                 noise = noises[sigma] = gtsam.noiseModel.Robust.Create(huber, gtsam.noiseModel.Isotropic.Sigma(2, sigma))
             graph.add(gtsam.GenericProjectionFactorCal3_S2(uv, noise, a, POINT_KEY + int(i), cal))
         observations += int(seen.sum())
-    held = 2 if len(keyframes) >= 3 else 1
+    held = min(config.held, len(keyframes) - 1)
     for a in range(held):
         graph.add(gtsam.PriorFactorPose3(a, _pose3(keyframes[a].pose), gtsam.noiseModel.Isotropic.Sigma(6, 1e-6)))
-    if len(keyframes) == 2:
+    if held == 1:  # the gauge's scale: the first two keyframes' distance
         d01 = float(np.linalg.norm(keyframes[1].pose[:3, 3] - keyframes[0].pose[:3, 3]))
         graph.add(gtsam.RangeFactorPose3(0, 1, d01, gtsam.noiseModel.Isotropic.Sigma(1, max(1e-4 * d01, 1e-9))))
     for a in range(1, len(keyframes)):

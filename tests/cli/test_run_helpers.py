@@ -157,7 +157,7 @@ def test_header_names_input_model_scale_and_convention(tmp_path):
         f"model: {DEFAULT_MODEL_DIR} (flow_only, dis flow, input 320x240)",
         "intrinsics: fx 500 fy 500 cx 320 cy 240 (pixels of the input frames); distortion: 0.1,0,0,0; resize: cover",
         "scale: unit: every step has length 1",
-        "backend: ba: sliding-window bundle adjustment over flow tracks (GTSAM), 6 keyframes; a pose is final 4 "
+        "backend: ba: sliding-window bundle adjustment over flow tracks (GTSAM), 6 keyframes; a pose is final 5 "
         "keyframes after its own, at most 40 frames later",
         "poses: camera-to-world, first pose identity, camera convention (x right, y down, z forward)",
         "format: kitti: 3x4 row-major camera-to-world, no timestamps",

@@ -1,5 +1,6 @@
 """The window's bundle adjustment: exact observations pull perturbed keyframes back to the truth with the
-two oldest held, and without landmarks the network's motions alone place the keyframes."""
+oldest held (and its distance to the next), and without landmarks the network's motions alone place the
+keyframes."""
 
 import numpy as np
 
@@ -41,6 +42,24 @@ def test_exact_observations_restore_perturbed_keyframes_and_landmarks():
     np.testing.assert_allclose(np.stack([landmarks[i] for i in range(120)]), points, atol=1e-2)
     np.testing.assert_array_equal(kfs[0].pose, truth[0])  # the gauge: held exactly
     np.testing.assert_allclose(kfs[1].pose, truth[1], atol=1e-9)
+
+
+def test_held_one_corrects_the_second_keyframe_at_its_distance_held_two_keeps_it():
+    rng = np.random.default_rng(1)
+    points = np.c_[rng.uniform(-4, 4, 120), rng.uniform(-2, 2, 120), rng.uniform(5, 25, 120)]
+    truth = [pose([0.0, 0.01 * a, 0.0], [0.1 * a, 0.0, 0.8 * a]) for a in range(5)]
+    network = [np.eye(4)] + [np.linalg.inv(truth[a - 1]) @ truth[a] for a in range(1, 5)]
+    wrong = truth[1] @ pose([0.0, 0.017, 0.0], [0.0, 0.0, 0.0])
+    swing = G.rotvec_to_matrix(np.array([[0.0, 0.05, 0.0]]))[0]  # 3 deg about the first keyframe, same distance
+    wrong[:3, 3] = swing @ truth[1][:3, 3]
+    for held, expected in ((1, truth[1]), (2, wrong)):
+        kfs = window(truth, points, network)
+        kfs[1].pose = wrong.copy()
+        landmarks = {i: p.copy() for i, p in enumerate(points)}
+        adjust(kfs, landmarks, K, px=1.0, scale=1.0, config=WindowConfig(iterations=30, held=held))
+        np.testing.assert_array_equal(kfs[0].pose, truth[0])
+        np.testing.assert_allclose(kfs[1].pose, expected, atol=1e-4)
+        np.testing.assert_allclose(np.linalg.norm(kfs[1].pose[:3, 3]), np.linalg.norm(truth[1][:3, 3]), rtol=1e-4)
 
 
 def test_without_landmarks_the_network_prior_places_the_keyframes():

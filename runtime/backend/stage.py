@@ -355,10 +355,11 @@ class BundleAdjustment:
 
     def _hand_out(self, p: Pending) -> tuple[FrameRecord, np.ndarray]:
         """The frame's final motion from the last handed-out pose: a keyframe's pose is the window's, any
-        other frame's is solved again on the landmarks as they are now."""
+        other frame's is solved again on the landmarks as they are now (`Pending.solve_on`: those both its
+        keyframes saw, where there are enough)."""
         pose = p.pose()
         if p.before.frame != p.frame:
-            solved = self._solve(p.ids, p.xy, pose)
+            solved = self._solve(*p.solve_on(self.points, self.config.min_pnp), pose)
             pose = pose if solved is None else solved
         rel = np.linalg.inv(self.emitted) @ pose
         self.emitted = pose

@@ -49,6 +49,7 @@ class BackendConfig:
     min_map_inliers: int = 40  # tracks a new map needs
     min_pnp: int = 15  # landmarks in view to solve a pose
     respawn: float = 0.7  # new tracks when fewer than this fraction of the grid has one
+    shared_landmarks: bool = True  # frames between keyframes solved on the landmarks both saw (`Pending.solve_on`)
     scale_rate: float = 0.05  # weight of each keyframe step in the long-horizon scale (trajectory / network)
     tracks: TrackConfig = field(default_factory=TrackConfig)
     adjustment: WindowConfig = field(default_factory=WindowConfig)
@@ -359,7 +360,8 @@ class BundleAdjustment:
         keyframes saw, where there are enough)."""
         pose = p.pose()
         if p.before.frame != p.frame:
-            solved = self._solve(*p.solve_on(self.points, self.config.min_pnp), pose)
+            minimum = self.config.min_pnp if self.config.shared_landmarks else p.ids.size + 1  # +1: all it saw
+            solved = self._solve(*p.solve_on(self.points, minimum), pose)
             pose = pose if solved is None else solved
         rel = np.linalg.inv(self.emitted) @ pose
         self.emitted = pose

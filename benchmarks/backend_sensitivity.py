@@ -62,18 +62,22 @@ class RecordingStage(PassThrough):
 
 
 def parse_config(spec: str) -> BackendConfig:
-    """``"window=8;adjustment.prior_len=1.0"`` -> a `BackendConfig`; ValueError naming an unknown field or a
-    value that is not a number."""
+    """``"window=8;adjustment.prior_len=1.0;shared_landmarks=false"`` -> a `BackendConfig`; ValueError naming
+    an unknown field or a value that is neither a number nor true/false."""
     changes: dict[str, dict] = {}
     for item in filter(None, (part.strip() for part in spec.split(";"))):
         name, sep, value = item.partition("=")
         if not sep:
             raise ValueError(f"{item!r}: expected name=value")
         outer, _, inner = name.strip().rpartition(".")
+        value = value.strip()
+        if value.lower() in ("true", "false"):
+            changes.setdefault(outer, {})[inner] = value.lower() == "true"
+            continue
         try:
             number = float(value) if any(c in value for c in ".eE") else int(value)
         except ValueError:
-            raise ValueError(f"{item!r}: {value!r} is not a number") from None
+            raise ValueError(f"{item!r}: {value!r} is neither a number nor true/false") from None
         changes.setdefault(outer, {})[inner] = number
     config = BackendConfig()
     for outer, fields in changes.items():

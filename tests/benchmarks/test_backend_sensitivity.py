@@ -22,8 +22,9 @@ from benchmarks._common import SHARED_DATA
 
 
 def test_configuration_fields_top_level_and_nested():
-    config = bs.parse_config("window=8; adjustment.prior_len=1.5;tracks.lk_window=11;kf_parallax=12.5")
-    assert (config.window, config.kf_parallax) == (8, 12.5)
+    config = bs.parse_config("window=8; adjustment.prior_len=1.5;tracks.lk_window=11;kf_parallax=12.5;"
+                             "shared_landmarks=False")
+    assert (config.window, config.kf_parallax, config.shared_landmarks) == (8, 12.5, False)
     assert config.adjustment.prior_len == 1.5 and config.tracks.lk_window == 11
     assert config.adjustment.sigma_px == BackendConfig().adjustment.sigma_px  # the rest untouched
     assert bs.parse_config("") == BackendConfig()
@@ -32,7 +33,7 @@ def test_configuration_fields_top_level_and_nested():
 @pytest.mark.parametrize("spec, says", [("windw=8", "windw: not a field of BackendConfig"),
                                          ("adjustment.sigma=1.0", "sigma: not a field of WindowConfig"),
                                          ("solver.window=3", "'solver': not a group"),
-                                         ("window=eight", "'eight' is not a number"),
+                                         ("window=eight", "'eight' is neither a number nor true/false"),
                                          ("window", "expected name=value")])
 def test_bad_configurations_are_named(spec, says):
     with pytest.raises(ValueError, match=says):

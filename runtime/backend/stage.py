@@ -337,7 +337,7 @@ class BundleAdjustment:
         """The frames no adjustment will move again (both their keyframes held), and any older than
         ``max_latency``."""
         kfs = self.keyframes
-        fixed = kfs[min(self.config.adjustment.held, len(kfs) - 1) - 1].frame
+        fixed = kfs[max(1, min(self.config.adjustment.held, len(kfs) - 1)) - 1].frame
         final = []
         newest = self.pending[-1].frame if self.pending else -1
         while self.pending:

@@ -91,10 +91,10 @@ def adjust(keyframes: list[Keyframe], points: dict[int, np.ndarray], k: np.ndarr
                 noise = noises[sigma] = gtsam.noiseModel.Robust.Create(huber, gtsam.noiseModel.Isotropic.Sigma(2, sigma))
             graph.add(gtsam.GenericProjectionFactorCal3_S2(uv, noise, a, POINT_KEY + int(i), cal))
         observations += int(seen.sum())
-    held = min(config.held, len(keyframes) - 1)
+    held = max(1, min(config.held, len(keyframes) - 1))  # a one-keyframe window still has its gauge
     for a in range(held):
         graph.add(gtsam.PriorFactorPose3(a, _pose3(keyframes[a].pose), gtsam.noiseModel.Isotropic.Sigma(6, 1e-6)))
-    if held == 1:  # the gauge's scale: the first two keyframes' distance
+    if held == 1 and len(keyframes) >= 2:  # the gauge's scale: the first two keyframes' distance
         d01 = float(np.linalg.norm(keyframes[1].pose[:3, 3] - keyframes[0].pose[:3, 3]))
         graph.add(gtsam.RangeFactorPose3(0, 1, d01, gtsam.noiseModel.Isotropic.Sigma(1, max(1e-4 * d01, 1e-9))))
     for a in range(1, len(keyframes)):

@@ -25,7 +25,7 @@ from mvoformer.runtime import geometry as G
 from mvoformer.runtime.backend import geometry as V
 from mvoformer.runtime.backend.keyframes import Keyframe, Pending
 from mvoformer.runtime.backend.tracks import REFERENCE_WIDTH, TrackConfig, Tracks, sample_map
-from mvoformer.runtime.backend.window import WindowConfig, adjust
+from mvoformer.runtime.backend.window import WindowConfig, adjust, held_keyframes
 from mvoformer.runtime.dis_flow import grey_u8
 from mvoformer.runtime.motion.two_view import rotation_only
 from mvoformer.runtime.stage import Final, FrameRecord
@@ -337,7 +337,7 @@ class BundleAdjustment:
         """The frames no adjustment will move again (both their keyframes held), and any older than
         ``max_latency``."""
         kfs = self.keyframes
-        fixed = kfs[max(1, min(self.config.adjustment.held, len(kfs) - 1)) - 1].frame
+        fixed = kfs[held_keyframes(self.config.adjustment, len(kfs)) - 1].frame
         final = []
         newest = self.pending[-1].frame if self.pending else -1
         while self.pending:
@@ -360,8 +360,8 @@ class BundleAdjustment:
         keyframes saw, where there are enough)."""
         pose = p.pose()
         if p.before.frame != p.frame:
-            minimum = self.config.min_pnp if self.config.shared_landmarks else p.ids.size + 1  # +1: all it saw
-            solved = self._solve(*p.solve_on(self.points, minimum), pose)
+            ids, xy = p.solve_on(self.points, self.config.min_pnp) if self.config.shared_landmarks else (p.ids, p.xy)
+            solved = self._solve(ids, xy, pose)
             pose = pose if solved is None else solved
         rel = np.linalg.inv(self.emitted) @ pose
         self.emitted = pose

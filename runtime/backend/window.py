@@ -43,6 +43,12 @@ class WindowConfig:
     held: int = 1
 
 
+def held_keyframes(config: WindowConfig, window: int) -> int:
+    """How many of a ``window``-keyframe window's oldest keyframes are held: ``config.held``, but never all
+    of them, and never none (a one-keyframe window still has its gauge)."""
+    return max(1, min(config.held, window - 1))
+
+
 def _pose3(m: np.ndarray) -> gtsam.Pose3:
     return gtsam.Pose3(gtsam.Rot3(m[:3, :3]), m[:3, 3])
 
@@ -91,7 +97,7 @@ def adjust(keyframes: list[Keyframe], points: dict[int, np.ndarray], k: np.ndarr
                 noise = noises[sigma] = gtsam.noiseModel.Robust.Create(huber, gtsam.noiseModel.Isotropic.Sigma(2, sigma))
             graph.add(gtsam.GenericProjectionFactorCal3_S2(uv, noise, a, POINT_KEY + int(i), cal))
         observations += int(seen.sum())
-    held = max(1, min(config.held, len(keyframes) - 1))  # a one-keyframe window still has its gauge
+    held = held_keyframes(config, len(keyframes))
     for a in range(held):
         graph.add(gtsam.PriorFactorPose3(a, _pose3(keyframes[a].pose), gtsam.noiseModel.Isotropic.Sigma(6, 1e-6)))
     if held == 1 and len(keyframes) >= 2:  # the gauge's scale: the first two keyframes' distance

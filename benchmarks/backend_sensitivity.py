@@ -7,8 +7,11 @@ receives (`RecordingStage`), and replays the back end (`BundleAdjustment`) over 
 and each start offset. It prints, per configuration: the geometric mean over offsets of each clip's ATE
 after Sim(3) alignment (no ground-truth scale), their spread (max / min over offsets), the mean rotation
 error per frame, the mean log ATE ratio to the first configuration measured in the same run, and the
-back end's ms per frame. The JSON record (provenance, every run) goes to
-benchmarks/results/backend_sensitivity_<date>.json.
+back end's ms per frame. With the reference (on unless ``--no-reference``) it also prints the back-end
+issue's target at the same starts: the classical baseline's ATE with every step rescaled to the ground
+truth's (the accuracy table's classical "GT scale" column, here per start), and per configuration the mean
+log ratio of its ATE to that target (below zero: better than the target on average). The JSON record
+(provenance, every run) goes to benchmarks/results/backend_sensitivity_<date>.json.
 
 A configuration is a ``;``-separated list of `BackendConfig` fields, nested ones through their field
 name: ``window=8;adjustment.prior_len=1.0;tracks.lk_window=11`` ("" is the default).
@@ -40,7 +43,7 @@ from mvoformer.runtime.stage import FrameRecord, PassThrough
 from mvoformer.runtime.trajectory import Trajectory
 
 from benchmarks import _accuracy_options as opt
-from benchmarks._accuracy_methods import MethodRun, run_network, score
+from benchmarks._accuracy_methods import MethodRun, run_baseline, run_network, score
 from benchmarks._accuracy_sequences import SHARED_CLIPS, EvalSequence, SharedClip, load_shared, synthetic_set
 from benchmarks._common import ROOT, provenance
 from benchmarks.accuracy import AccuracyOptions, load_model
@@ -121,6 +124,17 @@ def replay(records: list[FrameRecord], config: BackendConfig, offset: int = 0) -
     return MethodRun(trajectory, np.asarray(motions).reshape(-1, 6), seconds)
 
 
+def reference_ate(motions: np.ndarray, timestamps: np.ndarray, gt: Trajectory, offset: int,
+                  t_max_diff: float) -> float | None:
+    """The issue's target at one start: the classical baseline's raw motions (N - 1, 6) chained from frame
+    ``offset``, every step rescaled to the ground truth's (TartanVO), ATE after Sim(3); None where the
+    evaluation has no figure."""
+    chain = PoseChain(ScaleMode.NETWORK)
+    poses = [chain.pose] + [chain.step(m) for m in motions[offset:]]
+    run = MethodRun(Trajectory(np.stack(poses), np.asarray(timestamps)[offset:], "camera"), motions[offset:], 1.0)
+    return score(run, gt, t_max_diff)[0]["ate_gt_scale_m"]
+
+
 @dataclass(frozen=True)
 class Summary:
     """One configuration over every clip and offset."""
@@ -129,27 +143,46 @@ class Summary:
     per_clip: dict  # clip -> {"ate": geometric mean over offsets, "spread": max / min, "rot": mean}
     log_ratio: float | None  # mean over clips and offsets of log(ATE / the first configuration's)
     ms_per_frame: float
+    vs_reference: float | None = None  # mean over clips and offsets of log(ATE / the target at that start)
 
 
 def _geomean(values: list[float]) -> float:
     return float(np.exp(np.mean(np.log(values))))
 
 
-def summarise(spec: str, runs: dict, baseline: dict | None, ms_per_frame: float) -> Summary:
-    """``runs``: (clip, offset) -> scores; ``baseline``: the same for the first configuration."""
+def _mean_log_ratio(runs: dict, other: dict | None, key: str) -> float | None:
+    ratios = [np.log(s["ate_sim3_m"] / other[k][key]) for k, s in runs.items()
+              if other and k in other and s["ate_sim3_m"] and other[k][key]]
+    return float(np.mean(ratios)) if ratios else None
+
+
+def summarise(spec: str, runs: dict, baseline: dict | None, ms_per_frame: float,
+              reference: dict | None = None) -> Summary:
+    """``runs``: (clip, offset) -> scores; ``baseline``: the same for the first configuration;
+    ``reference``: (clip, offset) -> {"ate_gt_scale_m": the target there}."""
     per_clip = {}
     for clip in dict.fromkeys(c for c, _ in runs):
         ate = [s["ate_sim3_m"] for (c, _), s in runs.items() if c == clip and s["ate_sim3_m"]]
         rot = [s["rpe_rot_deg"] for (c, _), s in runs.items() if c == clip and s["rpe_rot_deg"] is not None]
         per_clip[clip] = {"ate": _geomean(ate) if ate else None, "spread": max(ate) / min(ate) if ate else None,
                           "rot": float(np.mean(rot)) if rot else None}
-    ratios = [np.log(s["ate_sim3_m"] / baseline[key]["ate_sim3_m"]) for key, s in runs.items()
-              if baseline and s["ate_sim3_m"] and baseline[key]["ate_sim3_m"]]
-    return Summary(spec, per_clip, float(np.mean(ratios)) if ratios else None, ms_per_frame)
+    return Summary(spec, per_clip, _mean_log_ratio(runs, baseline, "ate_sim3_m"), ms_per_frame,
+                   _mean_log_ratio(runs, reference, "ate_gt_scale_m"))
+
+
+def reference_line(reference: dict) -> str:
+    clips = {}
+    for (clip, _), r in reference.items():
+        if r["ate_gt_scale_m"]:
+            clips.setdefault(clip, []).append(r["ate_gt_scale_m"])
+    return "target (classical, GT-scale steps, same starts) | " + " ".join(
+        f"{c}: {_geomean(v):.3f}" for c, v in clips.items())
 
 
 def line(summary: Summary) -> str:
     ratio = "" if summary.log_ratio is None else f" log ATE ratio {summary.log_ratio:+.3f}"
+    if summary.vs_reference is not None:
+        ratio += f", to the target {summary.vs_reference:+.3f}"
     clips = " ".join(f"{c}: {v['ate']:.3f} (x{v['spread']:.1f}) {v['rot']:.3f} deg" for c, v in
                      summary.per_clip.items() if v["ate"] is not None)
     return f"{summary.spec or 'default'}:{ratio} {summary.ms_per_frame:.1f} ms/frame | {clips}"
@@ -174,13 +207,22 @@ def sequences(opts: AccuracyOptions, clips: list[Path]) -> list[EvalSequence]:
     return out
 
 
-def run(specs: list[str], offsets: list[int], opts: AccuracyOptions, clips: list[Path] = ()) -> dict:
+def run(specs: list[str], offsets: list[int], opts: AccuracyOptions, clips: list[Path] = (),
+        with_reference: bool = True) -> dict:
     configs = [(s, parse_config(s)) for s in specs]  # every spec checked before any work
     spec = load_model(opts.model)
-    records = {}
+    records, reference = {}, {}
     for seq in sequences(opts, list(clips)):
         records[seq.name] = (record_sequence(seq, spec, opts.threads), seq.ground_truth)
+        if with_reference:
+            motions = run_baseline(seq, spec.input_size).motions
+            for offset in offsets:
+                if offset < len(seq) - 2:
+                    reference[(seq.name, offset)] = {"ate_gt_scale_m": reference_ate(
+                        motions, seq.timestamps, seq.ground_truth, offset, opts.t_max_diff)}
         typer.echo(f"{seq.name}: {len(seq)} frames recorded", err=True)
+    if reference:
+        typer.echo(reference_line(reference))
     summaries, all_runs, baseline = [], {}, None
     for text, config in configs:
         runs, seconds, frames = {}, 0.0, 0
@@ -192,13 +234,14 @@ def run(specs: list[str], offsets: list[int], opts: AccuracyOptions, clips: list
                 values = score(replayed, gt, opts.t_max_diff)[0]
                 runs[(name, offset)] = {k: values[k] for k in ("ate_sim3_m", "rpe_rot_deg")}
                 seconds, frames = seconds + replayed.seconds, frames + len(replayed.trajectory)
-        summary = summarise(text, runs, baseline, 1e3 * seconds / max(frames, 1))
+        summary = summarise(text, runs, baseline, 1e3 * seconds / max(frames, 1), reference or None)
         baseline = baseline or runs
         summaries.append(summary)
         all_runs[text] = {f"{c}@{o}": s for (c, o), s in runs.items()}
         typer.echo(line(summary))
     return {**provenance(), "benchmark": "backend_sensitivity", "offsets": offsets,
-            "summaries": [dataclasses.asdict(s) for s in summaries], "runs": all_runs}
+            "summaries": [dataclasses.asdict(s) for s in summaries], "runs": all_runs,
+            "reference": {f"{c}@{o}": r for (c, o), r in reference.items()}}
 
 
 app = typer.Typer(add_completion=False, pretty_exceptions_enable=False)
@@ -220,6 +263,8 @@ def main_command(
     clips: List[Path] = typer.Option([], "--clip", help="A dataset folder with ground truth (KITTI, TUM, EuRoC, "
                                      "TartanAir layouts) to add; repeatable."),
     threads: int = opt.THREADS,
+    with_reference: bool = typer.Option(True, "--reference/--no-reference", help="Also measure the target at "
+                                        "the same starts (the classical baseline with GT-scale steps)."),
     json_out: Optional[Path] = typer.Option(None, "--json", help="Record path (default: "
                                             "benchmarks/results/backend_sensitivity_<date>.json)."),
 ) -> None:
@@ -233,7 +278,7 @@ def main_command(
     opts = AccuracyOptions(model, synthetic_sequences, synthetic_frames, parse_size(synthetic_size),
                            threads=threads, skip_shared=skip_shared, data_root=data_root, datasets=MOVING_CLIPS,
                            max_frames=max_frames)
-    record = run(specs, starts, opts, clips)
+    record = run(specs, starts, opts, clips, with_reference)
     out = json_out or RESULTS / f"backend_sensitivity_{dt.date.today().isoformat()}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(record, indent=1) + "\n")

@@ -3,6 +3,7 @@ inputs is the runtime's own back end, pose for pose."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -16,7 +17,7 @@ from mvoformer.runtime.odometry import Odometry
 from mvoformer.runtime.pose_chain import ScaleMode
 
 from benchmarks import backend_sensitivity as bs
-from benchmarks._accuracy_methods import score, track_all
+from benchmarks._accuracy_methods import run_baseline, score, track_all
 from benchmarks._accuracy_sequences import render_synthetic
 from benchmarks._common import SHARED_DATA
 
@@ -77,6 +78,27 @@ def test_an_offset_starts_the_sequence_later(recorded):
     assert summary.log_ratio == pytest.approx(np.log(2) / 2)
 
 
+def test_the_target_is_the_classical_gt_scale_figure_at_each_start(recorded):
+    seq, spec, _ = recorded
+    motions = run_baseline(seq, spec.input_size).motions
+    whole = score(run_baseline(seq, spec.input_size), seq.ground_truth, 0.01)[0]["ate_gt_scale_m"]
+    assert bs.reference_ate(motions, seq.timestamps, seq.ground_truth, 0, 0.01) == pytest.approx(whole, abs=1e-12)
+    later = dataclasses.replace(seq, frames=seq.frames[4:], timestamps=seq.timestamps[4:])
+    started = score(run_baseline(later, spec.input_size), seq.ground_truth, 0.01)[0]["ate_gt_scale_m"]
+    assert bs.reference_ate(motions, seq.timestamps, seq.ground_truth, 4, 0.01) == pytest.approx(started, abs=1e-9)
+    assert started != pytest.approx(whole, rel=1e-3)  # a later start is another figure
+
+
+def test_the_ratio_to_the_target():
+    runs = {("a", 0): {"ate_sim3_m": 0.2, "rpe_rot_deg": 0.1}, ("a", 3): {"ate_sim3_m": 0.1, "rpe_rot_deg": 0.1}}
+    target = {("a", 0): {"ate_gt_scale_m": 0.1}, ("a", 3): {"ate_gt_scale_m": 0.4}}
+    summary = bs.summarise("x", runs, None, 1.0, target)
+    assert summary.vs_reference == pytest.approx((np.log(2) + np.log(0.25)) / 2)
+    assert summary.log_ratio is None and bs.summarise("x", runs, None, 1.0).vs_reference is None
+    assert "to the target -0.347" in bs.line(summary)
+    assert bs.reference_line(target).endswith("a: 0.200")
+
+
 def test_a_missing_clip_folder_is_one_line(tmp_path):
     result = CliRunner().invoke(bs.app, ["", "--clip", str(tmp_path / "nowhere"), "--skip-shared",
                                          "--synthetic-sequences", "0"])
@@ -97,3 +119,6 @@ def test_the_command_on_a_real_clip(tmp_path):
     assert all(r["ate_sim3_m"] > 0 for r in record["runs"]["window=4"].values())
     assert record["summaries"][0]["log_ratio"] is None and record["summaries"][1]["log_ratio"] is not None
     assert record["machine"]["cpus"] and record["offsets"] == [0, 2]
+    assert set(record["reference"]) == {"kitti_seq1@0", "kitti_seq1@2"}
+    assert all(r["ate_gt_scale_m"] > 0 for r in record["reference"].values())
+    assert all(s["vs_reference"] is not None for s in record["summaries"]) and "target" in result.output

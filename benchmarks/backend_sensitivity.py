@@ -180,12 +180,11 @@ def reference_line(reference: dict) -> str:
 
 
 def line(summary: Summary) -> str:
-    ratio = "" if summary.log_ratio is None else f" log ATE ratio {summary.log_ratio:+.3f}"
-    if summary.vs_reference is not None:
-        ratio += f", to the target {summary.vs_reference:+.3f}"
+    parts = [] if summary.log_ratio is None else [f"log ATE ratio {summary.log_ratio:+.3f}"]
+    parts += [] if summary.vs_reference is None else [f"to the target {summary.vs_reference:+.3f}"]
     clips = " ".join(f"{c}: {v['ate']:.3f} (x{v['spread']:.1f}) {v['rot']:.3f} deg" for c, v in
                      summary.per_clip.items() if v["ate"] is not None)
-    return f"{summary.spec or 'default'}:{ratio} {summary.ms_per_frame:.1f} ms/frame | {clips}"
+    return f"{summary.spec or 'default'}: {', '.join(parts + [f'{summary.ms_per_frame:.1f} ms/frame'])} | {clips}"
 
 
 MOVING_CLIPS = tuple(c.name for c in SHARED_CLIPS if not c.static)  # the static EuRoC clip has no Sim(3) ATE

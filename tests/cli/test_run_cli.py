@@ -374,6 +374,8 @@ def test_sigint_to_a_running_process(model, tmp_path):
     if proc.returncode == 0:
         pytest.skip("the run finished before the signal arrived")
     assert proc.returncode == 130, stderr
+    # the output is absent only where the run had not opened it within the 60 s above
+    assert out.exists(), f"no output within 60 s of the start; stdout: {stdout[-300:]!r} stderr: {stderr[-300:]!r}"
     traj = read_tum(out)
     assert 10 <= len(traj) < 1200 and f"frames:        {len(traj)} tracked" in stdout
     assert "Traceback" not in stderr

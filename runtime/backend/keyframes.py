@@ -67,9 +67,9 @@ class Pending:
         then rests on the same landmarks, the ones the window adjusted from both sides, so the poses do not
         jump where tracks are born or die (replays: rotation error lower on 12 of 13 clips)."""
         if self.after is not None:
-            shared = np.isin(self.ids, self.before.ids) & np.isin(self.ids, self.after.ids)
-            shared &= np.fromiter((int(i) in landmarks for i in self.ids), bool, self.ids.size)
-            if np.count_nonzero(shared) >= minimum:
+            both = np.flatnonzero(np.isin(self.ids, self.before.ids) & np.isin(self.ids, self.after.ids))
+            shared = both[np.fromiter((int(i) in landmarks for i in self.ids[both]), bool, both.size)]
+            if shared.size >= minimum:
                 return self.ids[shared], self.xy[shared]
         return self.ids, self.xy
 

@@ -133,8 +133,9 @@ class BundleAdjustment:
 
     def describe(self) -> str:
         c = self.config
+        later = c.window - held_keyframes(c.adjustment, c.window)
         return (f"ba: sliding-window bundle adjustment over flow tracks (GTSAM), {c.window} keyframes; a pose is "
-                f"final {c.window - c.adjustment.held} keyframes after its own, at most {c.max_latency} frames later")
+                f"final {later} keyframes after its own, at most {c.max_latency} frames later")
 
     def summary(self) -> str | None:
         s = self.stats

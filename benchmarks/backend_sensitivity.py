@@ -105,13 +105,16 @@ def record_sequence(seq: EvalSequence, spec: ModelSpec, threads: int) -> list[Fr
     return stage.records
 
 
-def replay(records: list[FrameRecord], config: BackendConfig, offset: int = 0) -> MethodRun:
+def replay(records: list[FrameRecord], config: BackendConfig, offset: int = 0,
+           stage: BundleAdjustment | None = None) -> MethodRun:
     """The back end over ``records[offset:]`` (the first one starts the sequence) -> its run: trajectory,
-    final motions, seconds of the back end alone."""
+    final motions, seconds of the back end alone. ``stage``: the back end to replay (a fresh
+    `BundleAdjustment` of ``config`` unless given)."""
     chosen = records[offset:]
     chosen = [dataclasses.replace(chosen[0], index=0, pair=None)] + [
         dataclasses.replace(r, index=i) for i, r in enumerate(chosen[1:], 1)]
-    stage, chain, poses, motions = BundleAdjustment(config), PoseChain(ScaleMode.NETWORK), [], []
+    stage = stage if stage is not None else BundleAdjustment(config)
+    chain, poses, motions = PoseChain(ScaleMode.NETWORK), [], []
     t0 = time.perf_counter()
     for _, motion in [*(f for r in chosen for f in stage.push(r)), *stage.flush()]:
         if motion is None:

@@ -138,8 +138,9 @@ def measure(records: list[FrameRecord], gt: Trajectory, timestamps: np.ndarray, 
     if truth is None:
         out["why"] = "not every frame has a ground-truth pose within t_max_diff"
         return out
-    poses, out["landmarks"] = batch_adjust(stage.observations, truth, records[0].intrinsics.matrix(),
-                                           records[0].image.shape[-1])
+    first = records[0]
+    k = (first.pixel_intrinsics or first.intrinsics).matrix()  # the camera the back end's tracks are in
+    poses, out["landmarks"] = batch_adjust(stage.observations, truth, k, first.image.shape[-1])
     run = MethodRun(Trajectory(poses, np.asarray(timestamps), "camera"), np.zeros((0, 6)), 1.0)
     out["batch_ate_m"] = score(run, gt, t_max_diff)[0]["ate_sim3_m"]
     out["batch_spread"] = step_spread(poses, truth)

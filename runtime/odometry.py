@@ -116,7 +116,7 @@ class Odometry:
         k = self.preprocess.intrinsics  # of the preprocessed frames
         pair = None if prev is None else self.motion.pair(prev, cur, self.preprocess.layer, k)
         ts = float(self.frames if timestamp is None else timestamp)
-        record = FrameRecord(self.frames, ts, image, k, pair, step_length)
+        record = FrameRecord(self.frames, ts, image, k, pair, step_length, self.preprocess.pixel_intrinsics)
         self.frames += 1
         with self.times.timed("backend"):
             final = self.stage.push(record)

@@ -61,8 +61,20 @@ class CropTransform:
         return image[y1:y1 + th, x1:x1 + tw]
 
     def intrinsics(self, k: Intrinsics) -> Intrinsics:
+        """The official transform (the network's input convention, for parity): the principal point scaled."""
         s = self.scale
         return Intrinsics(k.fx * s, k.fy * s, k.cx * s - self.offset[1], k.cy * s - self.offset[0])
+
+    def pixel_intrinsics(self, k: Intrinsics) -> Intrinsics:
+        """``k`` (OpenCV's pixel-centre convention, as datasets and --intrinsics give it) for the output's
+        pixels in the same convention: cv2.resize to (rh, rw) puts source pixel centre x at (x + 0.5) sx - 0.5
+        with sx = rw / w (the rounded size's own factor, per axis), so the principal point moves about
+        0.5 (s - 1) px from the official transform's (-0.18 px at KITTI's 0.65, -0.39 px for 1080p at 0.22).
+        What geometry on the output's pixels (the back end) needs."""
+        (h, w), (rh, rw) = self.src_size, self.resized
+        sx, sy = rw / w, rh / h
+        return Intrinsics(k.fx * sx, k.fy * sy, (k.cx + 0.5) * sx - 0.5 - self.offset[1],
+                          (k.cy + 0.5) * sy - 0.5 - self.offset[0])
 
 
 def intrinsics_layer(height: int, width: int, k: Intrinsics) -> np.ndarray:
@@ -128,6 +140,7 @@ class Preprocessor:
         self.undistort = Undistorter(intrinsics, distortion, src_size) if distortion else None
         self.crop = CropTransform.fit(src_size, dst_size, policy)
         self.intrinsics = self.crop.intrinsics(intrinsics)
+        self.pixel_intrinsics = self.crop.pixel_intrinsics(intrinsics)
         self.layer = intrinsics_layer(dst_size[0], dst_size[1], self.intrinsics)[None]  # (1, 2, H, W)
 
     def __call__(self, frame: np.ndarray, bgr: bool = True) -> np.ndarray:

@@ -26,6 +26,9 @@ class FrameRecord:
     intrinsics: Intrinsics  # of the preprocessed image
     pair: PairMotion | None  # the source's result for (previous frame, this one); None for the first frame
     step_length: float | None  # scale mode gt: the ground-truth length of this step
+    # the same camera in OpenCV's pixel-centre convention, for geometry on the image's pixels (the back end);
+    # None: as ``intrinsics``
+    pixel_intrinsics: Intrinsics | None = None
 
 
 Final = list[tuple[FrameRecord, np.ndarray | None]]  # (record, final motion (6,) NED; None for a first frame)

@@ -148,7 +148,7 @@ class BundleAdjustment:
     # ------------------------------------------------------------------ tracking
     def _start(self, record: FrameRecord, grey: np.ndarray) -> None:
         self.reset()
-        self.k = record.intrinsics.matrix()
+        self.k = (record.pixel_intrinsics or record.intrinsics).matrix()  # the tracks' pixels are OpenCV's
         self.px = grey.shape[1] / REFERENCE_WIDTH
         self.tracks = Tracks(grey.shape, self.config.tracks)
         self.tracks.spawn(grey)

@@ -121,3 +121,36 @@ def test_undistortion_keeps_intrinsics_and_straightens():
     out = pre(img)[0, 0]
     yy, xx = np.nonzero(out > 60)
     assert abs(xx.mean() - ideal[0, 0]) < 1.5 and abs(yy.mean() - ideal[0, 1]) < 1.5
+
+
+def _blob(h: int, w: int, x0: float, y0: float) -> np.ndarray:
+    yy, xx = np.mgrid[0:h, 0:w]
+    g = 255.0 * np.exp(-((xx - x0) ** 2 + (yy - y0) ** 2) / (2 * 6.0 ** 2))
+    return np.repeat(g[:, :, None], 3, axis=2).astype(np.float32)
+
+
+@pytest.mark.parametrize("src, x0, y0", [((370, 1226), 640.3, 150.7), ((1080, 1920), 1200.2, 700.9),
+                                         ((120, 160), 70.4, 50.6)])
+def test_pixel_intrinsics_project_where_the_resized_image_shows_it(src, x0, y0):
+    """A blob at an OpenCV pixel of the source lands, after resize + crop, where pixel_intrinsics projects
+    its ray (to 1e-3 px); the official transform is off by about 0.5 (s - 1) px, which the network's
+    parity needs but geometry on the pixels must not use."""
+    k = Intrinsics(0.6 * src[1], 0.6 * src[1], 0.49 * src[1], 0.52 * src[0])
+    pre = Preprocessor(src, (240, 320), k)
+    out = pre(_blob(*src, x0, y0), bgr=False)[0, 0]  # (240, 320)
+    yy, xx = np.mgrid[0:240, 0:320]
+    seen = np.array([(out * xx).sum(), (out * yy).sum()]) / out.sum()
+    ray = np.array([(x0 - k.cx) / k.fx, (y0 - k.cy) / k.fy])
+
+    def projected(kk):
+        return np.array([kk.fx * ray[0] + kk.cx, kk.fy * ray[1] + kk.cy])
+
+    assert np.abs(projected(pre.pixel_intrinsics) - seen).max() < 1e-3
+    s = pre.crop.scale
+    assert np.abs(projected(pre.intrinsics) - seen).max() == pytest.approx(0.5 * abs(s - 1), abs=0.15)
+
+
+def test_pixel_intrinsics_without_a_resize_are_the_official_ones():
+    k = Intrinsics(300.0, 301.0, 170.5, 118.25)
+    pre = Preprocessor((240, 400), (240, 320), k)  # a crop only
+    assert pre.pixel_intrinsics == pre.intrinsics

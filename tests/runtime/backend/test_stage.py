@@ -159,3 +159,26 @@ def test_the_window_holds_poses_back_and_finish_hands_them_out():
     assert 0 < len(out) < 30 and len(held) == 30 - len(out)  # the window held the newest frames
     assert [p.timestamp for p in out + held] == [i / 10.0 for i in range(30)]
     assert vo.finish() == []
+
+
+def test_the_back_end_works_in_the_pixel_convention_of_the_resized_frames():
+    """A frame larger than the network's input is resized: the back end's camera is the preprocessor's
+    pixel_intrinsics (OpenCV's pixel centres on the resized image), not the network's official transform."""
+    seen = []
+
+    class Probe(BundleAdjustment):
+        def push(self, record):
+            out = super().push(record)
+            seen.append((record, self.k.copy()))
+            return out
+
+    k = (500.0, 500.0, 319.5, 239.5)
+    vo = Odometry(intrinsics=k, backend=Probe())
+    frame = cv2.GaussianBlur(np.random.default_rng(0).integers(0, 255, (480, 640, 3), dtype=np.uint8), (0, 0), 2)
+    vo.track(frame, 0.0)
+    vo.track(np.roll(frame, 2, axis=1), 0.1)
+    record, got = seen[-1]
+    pre = vo.preprocess
+    assert record.pixel_intrinsics == pre.pixel_intrinsics and record.intrinsics == pre.intrinsics
+    assert np.array_equal(got, pre.pixel_intrinsics.matrix())
+    assert pre.pixel_intrinsics.cx == pytest.approx(pre.intrinsics.cx - 0.25)  # 0.5 (s - 1) at s = 0.5

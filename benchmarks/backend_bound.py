@@ -20,8 +20,6 @@ benchmarks/results/backend_bound_<date>.json.
 from __future__ import annotations
 
 import dataclasses
-import datetime as dt
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import List, Optional
@@ -42,7 +40,6 @@ from benchmarks import backend_sensitivity as bs
 from benchmarks._accuracy_methods import MethodRun, run_baseline, score
 from benchmarks._common import provenance
 from benchmarks.accuracy import AccuracyOptions, load_model
-from benchmarks.classical import parse_size
 
 POINT_KEY = 1 << 32
 
@@ -183,21 +180,16 @@ def main_command(
     skip_shared: bool = opt.SKIP_SHARED,
     data_root: Path = opt.DATA_ROOT,
     max_frames: Optional[int] = opt.MAX_FRAMES,
-    clips: List[Path] = typer.Option([], "--clip", help="A dataset folder with ground truth (KITTI, TUM, EuRoC, "
-                                     "TartanAir layouts) to add; repeatable."),
+    clips: List[Path] = bs.CLIPS,
     threads: int = opt.THREADS,
     json_out: Optional[Path] = typer.Option(None, "--json", help="Record path (default: "
                                             "benchmarks/results/backend_bound_<date>.json)."),
 ) -> None:
     """Per clip: the back end's ATE against a batch adjustment of its own tracks started at the truth."""
-    opts = AccuracyOptions(model, synthetic_sequences, synthetic_frames, parse_size(synthetic_size),
-                           threads=threads, skip_shared=skip_shared, data_root=data_root,
-                           datasets=bs.MOVING_CLIPS, max_frames=max_frames)
+    opts = bs.moving_clip_options(model, synthetic_sequences, synthetic_frames, synthetic_size, skip_shared,
+                                  data_root, max_frames, threads)
     record = run(opts, list(clips))
-    out = json_out or bs.RESULTS / f"backend_bound_{dt.date.today().isoformat()}.json"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(record, indent=1) + "\n")
-    typer.echo(f"record: {out}")
+    typer.echo(f"record: {bs.write_record(record, json_out, 'backend_bound')}")
 
 
 def main() -> None:

@@ -191,6 +191,25 @@ def line(summary: Summary) -> str:
 
 
 MOVING_CLIPS = tuple(c.name for c in SHARED_CLIPS if not c.static)  # the static EuRoC clip has no Sim(3) ATE
+CLIPS = typer.Option([], "--clip", help="A dataset folder with ground truth (KITTI, TUM, EuRoC, TartanAir layouts) "
+                     "to add; repeatable.")
+
+
+def moving_clip_options(model: Path | None, synthetic_sequences: int, synthetic_frames: int, synthetic_size: str,
+                        skip_shared: bool, data_root: Path, max_frames: int | None, threads: int) -> AccuracyOptions:
+    """The accuracy benchmark's options for the replay tools (this one, `backend_bound`): its moving shared
+    clips and its synthetic set."""
+    return AccuracyOptions(model, synthetic_sequences, synthetic_frames, parse_size(synthetic_size),
+                           threads=threads, skip_shared=skip_shared, data_root=data_root, datasets=MOVING_CLIPS,
+                           max_frames=max_frames)
+
+
+def write_record(record: dict, json_out: Path | None, name: str) -> Path:
+    """The JSON record to ``json_out`` or benchmarks/results/<name>_<date>.json; its path."""
+    out = json_out or RESULTS / f"{name}_{dt.date.today().isoformat()}.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(record, indent=1) + "\n")
+    return out
 
 
 def sequences(opts: AccuracyOptions, clips: list[Path]) -> list[EvalSequence]:
@@ -262,8 +281,7 @@ def main_command(
     skip_shared: bool = opt.SKIP_SHARED,
     data_root: Path = opt.DATA_ROOT,
     max_frames: Optional[int] = opt.MAX_FRAMES,
-    clips: List[Path] = typer.Option([], "--clip", help="A dataset folder with ground truth (KITTI, TUM, EuRoC, "
-                                     "TartanAir layouts) to add; repeatable."),
+    clips: List[Path] = CLIPS,
     threads: int = opt.THREADS,
     with_reference: bool = typer.Option(True, "--reference/--no-reference", help="Also measure the target at "
                                         "the same starts (the classical baseline with GT-scale steps)."),
@@ -277,14 +295,10 @@ def main_command(
         raise ValueError(f"--offsets {offsets!r}: expected a comma list of frame numbers") from None
     if not starts or min(starts) < 0:
         raise ValueError(f"--offsets {offsets!r}: expected frame numbers >= 0")
-    opts = AccuracyOptions(model, synthetic_sequences, synthetic_frames, parse_size(synthetic_size),
-                           threads=threads, skip_shared=skip_shared, data_root=data_root, datasets=MOVING_CLIPS,
-                           max_frames=max_frames)
+    opts = moving_clip_options(model, synthetic_sequences, synthetic_frames, synthetic_size, skip_shared, data_root,
+                               max_frames, threads)
     record = run(specs, starts, opts, clips, with_reference)
-    out = json_out or RESULTS / f"backend_sensitivity_{dt.date.today().isoformat()}.json"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(record, indent=1) + "\n")
-    typer.echo(f"record: {out}")
+    typer.echo(f"record: {write_record(record, json_out, 'backend_sensitivity')}")
 
 
 def main() -> None:

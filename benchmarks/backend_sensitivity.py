@@ -6,8 +6,9 @@ monocular scale wanders differently). This tool runs the pipeline once per clip,
 receives (`RecordingStage`), and replays the back end (`BundleAdjustment`) over it for each configuration
 and each start offset. It prints, per configuration: the geometric mean over offsets of each clip's ATE
 after Sim(3) alignment (no ground-truth scale), their spread (max / min over offsets), the mean rotation
-error per frame, the mean log ATE ratio to the first configuration measured in the same run, and the
-back end's ms per frame. With the reference (on unless ``--no-reference``) it also prints the back-end
+error per frame, the mean log ATE ratio to the first configuration measured in the same run (with its 95 %
+interval from a bootstrap over clips, and how many clips went down and up: a mean inside a wide interval is
+no finding), and the back end's ms per frame. With the reference (on unless ``--no-reference``) it also prints the back-end
 issue's target at the same starts: the classical baseline's ATE with every step rescaled to the ground
 truth's (the accuracy table's classical "GT scale" column, here per start), and per configuration the mean
 log ratio of its ATE to that target (below zero: better than the target on average). The JSON record
@@ -147,16 +148,45 @@ class Summary:
     log_ratio: float | None  # mean over clips and offsets of log(ATE / the first configuration's)
     ms_per_frame: float
     vs_reference: float | None = None  # mean over clips and offsets of log(ATE / the target at that start)
+    interval: tuple[float, float] | None = None  # 95 % interval of log_ratio, the clips resampled
+    clips_better: tuple[int, int] | None = None  # clips whose mean log ratio is below / above zero
 
 
 def _geomean(values: list[float]) -> float:
     return float(np.exp(np.mean(np.log(values))))
 
 
+def _log_ratios(runs: dict, other: dict | None, key: str) -> dict:
+    """(clip, offset) -> log(ATE / other's ``key``) where both have a figure."""
+    return {k: float(np.log(s["ate_sim3_m"] / other[k][key])) for k, s in runs.items()
+            if other and k in other and s["ate_sim3_m"] and other[k][key]}
+
+
 def _mean_log_ratio(runs: dict, other: dict | None, key: str) -> float | None:
-    ratios = [np.log(s["ate_sim3_m"] / other[k][key]) for k, s in runs.items()
-              if other and k in other and s["ate_sim3_m"] and other[k][key]]
+    ratios = list(_log_ratios(runs, other, key).values())
     return float(np.mean(ratios)) if ratios else None
+
+
+def clip_interval(ratios: dict, draws: int = 4000, seed: int = 0) -> tuple[float, float] | None:
+    """95 % interval of the mean of ``ratios`` ((clip, offset) -> log ratio) by a bootstrap over clips: the
+    starts of one clip share its scene and move together, so the clips are the independent units (resampling
+    single runs would call a clip's luck a finding). Each draw pools the drawn clips' runs, as the mean does.
+    None with fewer than two clips. Seeded: the same figures give the same interval."""
+    clips = sorted({c for c, _ in ratios})
+    if len(clips) < 2:
+        return None
+    sums = np.array([sum(v for (c, _), v in ratios.items() if c == clip) for clip in clips])
+    counts = np.array([sum(1 for c, _ in ratios if c == clip) for clip in clips])
+    drawn = np.random.default_rng(seed).integers(0, len(clips), (draws, len(clips)))  # (draws, clips)
+    means = sums[drawn].sum(axis=1) / counts[drawn].sum(axis=1)
+    low, high = np.percentile(means, [2.5, 97.5])
+    return float(low), float(high)
+
+
+def clips_better(ratios: dict) -> tuple[int, int] | None:
+    """How many clips' mean log ratio is below zero and how many above."""
+    per_clip = [np.mean([v for (c, _), v in ratios.items() if c == clip]) for clip in dict.fromkeys(c for c, _ in ratios)]
+    return (int(sum(m < 0 for m in per_clip)), int(sum(m > 0 for m in per_clip))) if per_clip else None
 
 
 def summarise(spec: str, runs: dict, baseline: dict | None, ms_per_frame: float,
@@ -169,8 +199,9 @@ def summarise(spec: str, runs: dict, baseline: dict | None, ms_per_frame: float,
         rot = [s["rpe_rot_deg"] for (c, _), s in runs.items() if c == clip and s["rpe_rot_deg"] is not None]
         per_clip[clip] = {"ate": _geomean(ate) if ate else None, "spread": max(ate) / min(ate) if ate else None,
                           "rot": float(np.mean(rot)) if rot else None}
+    paired = _log_ratios(runs, baseline, "ate_sim3_m")
     return Summary(spec, per_clip, _mean_log_ratio(runs, baseline, "ate_sim3_m"), ms_per_frame,
-                   _mean_log_ratio(runs, reference, "ate_gt_scale_m"))
+                   _mean_log_ratio(runs, reference, "ate_gt_scale_m"), clip_interval(paired), clips_better(paired))
 
 
 def reference_line(reference: dict) -> str:
@@ -184,6 +215,10 @@ def reference_line(reference: dict) -> str:
 
 def line(summary: Summary) -> str:
     parts = [] if summary.log_ratio is None else [f"log ATE ratio {summary.log_ratio:+.3f}"]
+    if summary.log_ratio is not None and summary.interval is not None:
+        low, high = summary.interval
+        better, worse = summary.clips_better
+        parts[-1] += f" (95 % {low:+.3f} to {high:+.3f} over clips; {better} clips lower, {worse} higher)"
     parts += [] if summary.vs_reference is None else [f"to the target {summary.vs_reference:+.3f}"]
     clips = " ".join(f"{c}: {v['ate']:.3f} (x{v['spread']:.1f}) {v['rot']:.3f} deg" for c, v in
                      summary.per_clip.items() if v["ate"] is not None)

@@ -122,3 +122,29 @@ def test_the_command_on_a_real_clip(tmp_path):
     assert set(record["reference"]) == {"kitti_seq1@0", "kitti_seq1@2"}
     assert all(r["ate_gt_scale_m"] > 0 for r in record["reference"].values())
     assert all(s["vs_reference"] is not None for s in record["summaries"]) and "target" in result.output
+
+
+def test_the_interval_resamples_clips_not_starts():
+    # two clips, each start of a clip the same: a draw is aa (0.1), bb (0.3) or ab / ba (0.2), each pair 1/4
+    ratios = {("a", 0): 0.1, ("a", 3): 0.1, ("b", 0): 0.3, ("b", 3): 0.3}
+    assert bs.clip_interval(ratios) == pytest.approx((0.1, 0.3))
+    assert bs.clip_interval(ratios) == bs.clip_interval(ratios)  # seeded
+    # a draw pools the drawn clips' runs as the mean does: a (one start at 0) with b (three at 0.4) is 0.3
+    pooled = {("a", 0): 0.0, ("b", 0): 0.4, ("b", 3): 0.4, ("b", 6): 0.4}
+    low, high = bs.clip_interval(pooled)
+    assert (low, high) == pytest.approx((0.0, 0.4))
+    assert bs.clip_interval({("a", 0): 0.1, ("a", 3): -0.5}) is None  # one clip: no spread to measure
+    assert bs.clips_better({("a", 0): -0.2, ("a", 3): 0.1, ("b", 0): 0.3, ("c", 0): 0.0}) == (1, 1)
+
+
+def test_the_summary_line_gives_the_interval():
+    base = {("a", 0): {"ate_sim3_m": 0.1, "rpe_rot_deg": 0.1}, ("b", 0): {"ate_sim3_m": 0.2, "rpe_rot_deg": 0.1}}
+    runs = {("a", 0): {"ate_sim3_m": 0.1 * np.e ** 0.1, "rpe_rot_deg": 0.1},
+            ("b", 0): {"ate_sim3_m": 0.2 * np.e ** -0.3, "rpe_rot_deg": 0.1}}
+    summary = bs.summarise("x", runs, base, 1.0)
+    assert summary.log_ratio == pytest.approx(-0.1)
+    assert summary.interval == pytest.approx((-0.3, 0.1)) and summary.clips_better == (1, 1)
+    assert json.loads(json.dumps(dataclasses.asdict(summary)))["clips_better"] == [1, 1]  # the record takes it
+    assert "log ATE ratio -0.100 (95 % -0.300 to +0.100 over clips; 1 clips lower, 1 higher)" in bs.line(summary)
+    first = bs.summarise("", base, None, 1.0)
+    assert first.interval is None and first.clips_better is None and "95 %" not in bs.line(first)

@@ -41,12 +41,13 @@ def _reprojection_cw(cw: np.ndarray, points: np.ndarray, xy: np.ndarray, k: np.n
     return np.linalg.norm(project(points @ cw[:3, :3].T + cw[:3, 3], k) - xy, axis=1)
 
 
-def parallax_px(xy_a: np.ndarray, xy_b: np.ndarray, k: np.ndarray) -> np.ndarray:
-    """(N,) what a rotation fitted on the tracks themselves leaves of their motion a -> b: the parallax the
-    translation adds (a wrong pose estimate cannot fake it)."""
+def parallax_px(xy_a: np.ndarray, xy_b: np.ndarray, k: np.ndarray, rot: np.ndarray | None = None) -> np.ndarray:
+    """(N,) what a rotation fitted on the tracks themselves (``rot``, b = R a, where already fitted) leaves of
+    their motion a -> b: the parallax the translation adds (a wrong pose estimate cannot fake it)."""
     if xy_a.shape[0] < 3:
         return np.zeros(xy_a.shape[0])
-    rot, _ = rotation_only(xy_a, xy_b, k)
+    if rot is None:
+        rot, _ = rotation_only(xy_a, xy_b, k)
     return np.linalg.norm(project(bearings(xy_a, k) @ rot.T, k) - xy_b, axis=1)
 
 

@@ -4,7 +4,8 @@ Per frame: the tracks move into it (`tracks`), its pose is solved against the la
 and when the tracks show enough parallax since the last keyframe it becomes one: outlier tracks are
 dropped by an essential-matrix fit, new landmarks triangulated, and the window of recent keyframes is
 adjusted (`window`). Without landmarks (at the start, or when the view has moved on: pure rotation, a
-cut) the pose follows the tracks' rotation and the network's translation, and a new map starts from the
+cut) the pose follows the tracks' own motion (the essential matrix's where they show parallax, else their
+rotation and the network's direction) at the network's length, and a new map starts from the
 essential matrix once there is parallax again; its baseline gets the network's length at the
 trajectory's scale, so the scale carries over.
 
@@ -19,6 +20,7 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 
 from mvoformer.runtime import geometry as G
@@ -51,8 +53,17 @@ class BackendConfig:
     respawn: float = 0.7  # new tracks when fewer than this fraction of the grid has one
     shared_landmarks: bool = True  # frames between keyframes solved on the landmarks both saw (`Pending.solve_on`)
     scale_rate: float = 0.05  # weight of each keyframe step in the long-horizon scale (trajectory / network)
+    # px: frame-to-frame parallax (median, after a rotation-only fit) from which a frame's predicted motion is
+    # the essential matrix's (`_frame_motion`); 0: always the rotation-only fit
+    frame_essential_px: float = 1.0
     tracks: TrackConfig = field(default_factory=TrackConfig)
     adjustment: WindowConfig = field(default_factory=WindowConfig)
+
+
+# deg: an essential matrix's rotation this far from the rotation-only fit is recoverPose's twisted-pair
+# ambiguity (a 180 deg flip, seen on TUM fr1/rpy's near-pure rotation) or a failed fit, never the fit's bias
+# (at most 6.8 deg in replays of TartanAir, KITTI 01 and TUM)
+TWISTED_PAIR_DEG = 30.0
 
 
 def _camera_motion(motion: np.ndarray) -> np.ndarray:
@@ -157,13 +168,15 @@ class BundleAdjustment:
 
     def _track(self, net: np.ndarray) -> np.ndarray:
         """The new frame's pose: PnP on the landmarks in view, from the previous pose moved by the tracks'
-        own rotation (the network's can be far off in curves) and the network's translation at the
-        trajectory's scale; that prediction itself where there is no map."""
+        own motion (`_frame_motion`; the network's rotation can be far off in curves) with the network's
+        translation length at the trajectory's scale; that prediction itself where there is no map."""
         t = self.tracks
         step = net.copy()
         step[:3, 3] *= self.scale
         if len(t) >= 20:
-            step[:3, :3] = rotation_only(t.prev_xy, t.xy, self.k)[0].T
+            step[:3, :3], direction = self._frame_motion(t.prev_xy, t.xy)
+            if direction is not None:
+                step[:3, 3] = direction * float(np.linalg.norm(step[:3, 3]))
         predicted = self.pose @ step
         if self.mapping:
             pose = self._solve(t.ids, t.xy, predicted, kill=True)
@@ -173,6 +186,26 @@ class BundleAdjustment:
             self.mapping = False  # the view has left the map: a new one starts from the next parallax
         self.stats["no_map"] += 1
         return predicted
+
+    def _frame_motion(self, xa: np.ndarray, xb: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """The tracks' own motion of this frame in the previous one (tracks a -> b): its (3, 3) rotation and
+        unit translation direction, or None where the tracks cannot say. A rotation-only fit takes the flow
+        a translation adds for turning (TartanAir, 2-4 px of it per frame: 2.1 deg/frame off, replays), so
+        where that parallax is there the essential matrix gives both (its rotation 0.3 deg/frame off there,
+        and a direction better than the network's, 51 deg off in the frames without a map); without it E is
+        ill-conditioned and the rotation-only fit is the right model (pure rotation, far scenes)."""
+        c = self.config
+        rot, _ = rotation_only(xa, xb, self.k)  # b = R a
+        if c.frame_essential_px <= 0 or xa.shape[0] < c.min_map_inliers:
+            return rot.T, None
+        if np.median(V.parallax_px(xa, xb, self.k, rot)) < c.frame_essential_px * self.px:
+            return rot.T, None
+        found = V.relative_pose(xa, xb, self.k, c.epipolar_px * self.px)
+        if found is None or found[1].sum() < c.min_map_inliers:
+            return rot.T, None
+        if np.degrees(np.linalg.norm(cv2.Rodrigues(rot @ found[0][:3, :3])[0])) > TWISTED_PAIR_DEG:
+            return rot.T, None
+        return found[0][:3, :3], found[0][:3, 3]
 
     def _solve(self, ids: np.ndarray, xy: np.ndarray, predicted: np.ndarray, kill: bool = False) -> np.ndarray | None:
         have = np.fromiter((int(i) in self.points for i in ids), bool, ids.size)

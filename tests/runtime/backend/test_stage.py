@@ -182,3 +182,47 @@ def test_the_back_end_works_in_the_pixel_convention_of_the_resized_frames():
     assert record.pixel_intrinsics == pre.pixel_intrinsics and record.intrinsics == pre.intrinsics
     assert np.array_equal(got, pre.pixel_intrinsics.matrix())
     assert pre.pixel_intrinsics.cx == pytest.approx(pre.intrinsics.cx - 0.25)  # 0.5 (s - 1) at s = 0.5
+
+
+def _two_views(rotation_deg: float, translation: np.ndarray, seed: int = 0):
+    """Tracks (N, 2) of a near scene in two 320x240 views, b moved by a pan and ``translation`` (in a's
+    frame), with 0.2 px noise -> (k, xa, xb, true rotation of b in a)."""
+    rng = np.random.default_rng(seed)
+    k = np.array([[250.0, 0, 159.5], [0, 250.0, 119.5], [0, 0, 1]])
+    points = rng.uniform([-4, -3, 3], [4, 3, 9], (300, 3))  # (N, 3) in a's camera, 3-9 m away
+    rot = pan(rotation_deg)
+
+    def view(p):
+        uv = p @ k.T
+        return uv[:, :2] / uv[:, 2:]
+
+    xa = view(points) + rng.normal(0, 0.2, (300, 2))
+    xb = view((points - translation) @ rot) + rng.normal(0, 0.2, (300, 2))  # b's coordinates: R^T (X - t)
+    return k, xa, xb, rot
+
+
+def _angle(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.degrees(np.linalg.norm(G.matrix_to_rotvec((a.T @ b)[None])[0])))
+
+
+def _frame_motion(config: BackendConfig, k: np.ndarray, xa: np.ndarray, xb: np.ndarray):
+    stage = BundleAdjustment(config)
+    stage.k, stage.px = k, 1.0
+    return stage._frame_motion(xa, xb)
+
+
+def test_a_translating_frame_takes_the_essential_matrix_not_the_rotation_only_fit():
+    # a sideways step past near points: a rotation-only fit reads its flow as turning
+    t = np.array([0.3, 0.0, 0.1])
+    k, xa, xb, truth = _two_views(0.5, t)
+    rot, direction = _frame_motion(BackendConfig(), k, xa, xb)
+    assert _angle(rot, truth) < 0.1
+    assert np.degrees(np.arccos(direction @ t / np.linalg.norm(t))) < 2.0
+    old, none = _frame_motion(BackendConfig(frame_essential_px=0), k, xa, xb)  # the previous model
+    assert none is None and _angle(old, truth) > 1.5  # 2.5 deg here
+
+
+def test_a_turning_frame_keeps_the_rotation_only_fit():
+    k, xa, xb, truth = _two_views(2.0, np.zeros(3))  # no baseline: E has nothing to stand on
+    rot, direction = _frame_motion(BackendConfig(), k, xa, xb)
+    assert direction is None and _angle(rot, truth) < 0.05

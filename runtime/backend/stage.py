@@ -3,7 +3,8 @@
 Per frame: the tracks move into it (`tracks`), its pose is solved against the landmarks they carry (PnP),
 and when the tracks show enough parallax since the last keyframe it becomes one: outlier tracks are
 dropped by an essential-matrix fit, new landmarks triangulated, and the window of recent keyframes is
-adjusted (`window`). Without landmarks (at the start, or when the view has moved on: pure rotation, a
+adjusted (`window`); a keyframe leaving the window leaves each landmark it saw a prior at its estimate
+(`_keep_departing`). Without landmarks (at the start, or when the view has moved on: pure rotation, a
 cut) the pose follows the tracks' own motion (the essential matrix's where they show parallax, else their
 rotation and the network's direction) at the network's length, and a new map starts from the
 essential matrix once there is parallax again; its baseline gets the network's length at the
@@ -56,6 +57,10 @@ class BackendConfig:
     # px: frame-to-frame parallax (median, after a rotation-only fit) from which a frame's predicted motion is
     # the essential matrix's (`_frame_motion`); 0: always the rotation-only fit
     frame_essential_px: float = 1.0
+    # a landmark's estimate kept as a prior (`_keep_departing`) when the oldest keyframe that saw it leaves the
+    # window, its sigma along the ray this many times the depth's uncertainty from the rays' angle; 0: none
+    # (replays, 10 clips x 10 starts: x1 / x3 / x10 -0.042 / -0.050 / -0.044 mean log ATE, a broad optimum)
+    landmark_prior: float = 3.0
     tracks: TrackConfig = field(default_factory=TrackConfig)
     adjustment: WindowConfig = field(default_factory=WindowConfig)
 
@@ -96,6 +101,7 @@ class BundleAdjustment:
         self.tracks: Tracks | None = None
         self.keyframes: list[Keyframe] = []
         self.points: dict[int, np.ndarray] = {}  # landmark per track id, world coordinates (3,)
+        self.point_priors: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # id -> (position (3,), cov (3, 3))
         self.pending: deque[Pending] = deque()
         self.pose = np.eye(4)  # the newest frame's estimate
         self.emitted = np.eye(4)  # the last final pose handed out
@@ -295,10 +301,10 @@ class BundleAdjustment:
                 p.bracket(kf)
         self.pending[-1].become(kf)
         if len(self.keyframes) > c.window:
-            self.keyframes.pop(0)
+            self._keep_departing(self.keyframes.pop(0))
         self._triangulate()
         if adjust_window:
-            adjust(self.keyframes, self.points, self.k, self.px, self.scale, c.adjustment)
+            adjust(self.keyframes, self.points, self.k, self.px, self.scale, c.adjustment, self.point_priors)
             self.stats["adjustments"] += 1
             self._drop_outliers()
             self._update_scale()
@@ -325,6 +331,34 @@ class BundleAdjustment:
             ok &= V.reprojection_px(new.pose, pts, xb, self.k) <= c.max_reproj * self.px
             self.points.update((int(i), p) for i, p in zip(ids[ok], pts[ok]))
 
+    def _keep_departing(self, old: Keyframe) -> None:
+        """What the window forgets when ``old`` leaves it, kept as a prior on each landmark ``old`` saw (once:
+        the first keyframe to leave carries the most of it). The estimate, across the ray from ``old`` as
+        sure as one observation, along it as the depth's uncertainty from the widest angle the rays of a
+        window keyframe make with it, times ``landmark_prior``. Without it the rest of the window is solved
+        again as if those observations had never been, and the scale walks by about 1 % per departure."""
+        factor = self.config.landmark_prior
+        ids = np.array([i for i in old.ids.tolist() if i in self.points and i not in self.point_priors], np.int64)
+        if factor <= 0 or ids.size == 0:
+            return
+        points = np.stack([self.points[int(i)] for i in ids])  # (N, 3) world
+        rays = points - old.pose[:3, 3]
+        depth = np.linalg.norm(rays, axis=1)  # (N,)
+        rays /= np.maximum(depth, 1e-12)[:, None]
+        sine = np.zeros(ids.size)  # of the widest angle to a window keyframe that sees the landmark
+        for kf in self.keyframes:
+            seen = np.isin(ids, kf.ids)
+            other = points[seen] - kf.pose[:3, 3]
+            other /= np.maximum(np.linalg.norm(other, axis=1), 1e-12)[:, None]
+            sine[seen] = np.maximum(sine[seen], np.linalg.norm(np.cross(rays[seen], other), axis=1))
+        across = depth * self.config.adjustment.sigma_px * self.px / float(self.k[0, 0])  # (N,) one observation
+        along = factor * across / np.maximum(sine, 1e-3)
+        outer = rays[:, :, None] * rays[:, None, :]  # (N, 3, 3)
+        covs = across[:, None, None] ** 2 * (np.eye(3) - outer) + along[:, None, None] ** 2 * outer
+        for i, p, cov, s in zip(ids.tolist(), points, covs, sine):
+            if s > 0:  # still seen by the window
+                self.point_priors[i] = (p.copy(), cov)
+
     def _drop_outliers(self) -> None:
         limit = self.config.outlier_px * self.px
         bad = []
@@ -344,6 +378,7 @@ class BundleAdjustment:
         self.tracks.kill(ids)
         for i in ids:
             self.points.pop(int(i), None)
+            self.point_priors.pop(int(i), None)
         for kf in self.keyframes:
             kf.drop(ids)
 
@@ -354,6 +389,7 @@ class BundleAdjustment:
             seen.update(kf.ids.tolist())
         for i in [i for i in self.points if i not in seen]:
             del self.points[i]
+            self.point_priors.pop(i, None)
 
     def _update_scale(self) -> None:
         """Trajectory units per network unit over a long horizon (a geometric moving average): the network's

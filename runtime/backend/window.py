@@ -7,6 +7,8 @@ Variables: the window's keyframe poses (camera-to-world Pose3) and the landmarks
 - the network's motion between consecutive keyframes as a prior (BetweenFactorPose3): its rotation, the
   direction of its translation, and its length at the trajectory's scale, each with its own sigma (a
   covariance long along the measured direction: the network is trained on directions only);
+- a prior on each landmark a keyframe that has left the window saw (``priors``: its estimate then, long
+  along the ray);
 - the gauge: the oldest keyframe fixed and its distance to the next kept (that distance carries the
   trajectory's scale from earlier windows; the next keyframe's direction from it stays free, so a pose the
   window got slightly wrong when it was young is still corrected); ``held=2`` fixes both instead.
@@ -76,9 +78,10 @@ def _landmarks(keyframes: list[Keyframe], points: dict[int, np.ndarray], max_poi
 
 
 def adjust(keyframes: list[Keyframe], points: dict[int, np.ndarray], k: np.ndarray, px: float, scale: float,
-           config: WindowConfig = WindowConfig()) -> dict:
+           config: WindowConfig = WindowConfig(), priors: dict | None = None) -> dict:
     """Optimise the window in place: the keyframes' poses and the landmarks they share. ``px``: pixels per
-    pixel at 320 px width; ``scale``: trajectory units per network unit. Returns what it did."""
+    pixel at 320 px width; ``scale``: trajectory units per network unit; ``priors``: landmark id -> (position
+    (3,), covariance (3, 3)) for the landmarks that have one. Returns what it did."""
     cal = gtsam.Cal3_S2(k[0, 0], k[1, 1], 0.0, k[0, 2], k[1, 2])
     graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
     huber = gtsam.noiseModel.mEstimator.Huber.Create(config.huber)
@@ -97,6 +100,10 @@ def adjust(keyframes: list[Keyframe], points: dict[int, np.ndarray], k: np.ndarr
                 noise = noises[sigma] = gtsam.noiseModel.Robust.Create(huber, gtsam.noiseModel.Isotropic.Sigma(2, sigma))
             graph.add(gtsam.GenericProjectionFactorCal3_S2(uv, noise, a, POINT_KEY + int(i), cal))
         observations += int(seen.sum())
+    for i in used:
+        if priors and int(i) in priors:
+            where, cov = priors[int(i)]
+            graph.add(gtsam.PriorFactorPoint3(POINT_KEY + int(i), where, gtsam.noiseModel.Gaussian.Covariance(cov)))
     held = held_keyframes(config, len(keyframes))
     for a in range(held):
         graph.add(gtsam.PriorFactorPose3(a, _pose3(keyframes[a].pose), gtsam.noiseModel.Isotropic.Sigma(6, 1e-6)))

@@ -18,7 +18,9 @@ from mvoformer.models.synthetic.camera import MotionKind
 from mvoformer.models.synthetic.render import render
 from mvoformer.models.synthetic.sequence import SequenceSpec, plan_sequence
 from mvoformer.runtime import geometry as G
+from mvoformer.runtime.backend.keyframes import Keyframe
 from mvoformer.runtime.backend.stage import BackendConfig, BundleAdjustment
+from mvoformer.runtime.backend.tracks import TrackConfig, Tracks
 from mvoformer.runtime.frames import FrameSource
 from mvoformer.runtime.odometry import Odometry
 from mvoformer.runtime.pose_chain import PoseChain
@@ -120,6 +122,7 @@ def test_memory_stays_flat_over_a_stream_longer_than_the_window():
         out += len(vo.track(frame, i / 10.0))
         assert len(stage.keyframes) <= config.window and len(stage.pending) <= config.max_latency + 1
         assert len(stage.points) <= config.window * stage.tracks.capacity
+        assert set(stage.point_priors) <= set(stage.points)  # a prior lives no longer than its landmark
         if i in (100, len(stream) - 1):
             held[i] = tracemalloc.get_traced_memory()[0]
     tracemalloc.stop()
@@ -226,3 +229,40 @@ def test_a_turning_frame_keeps_the_rotation_only_fit():
     k, xa, xb, truth = _two_views(2.0, np.zeros(3))  # no baseline: E has nothing to stand on
     rot, direction = _frame_motion(BackendConfig(), k, xa, xb)
     assert direction is None and _angle(rot, truth) < 0.05
+
+
+def _departing_stage(factor: float) -> tuple[BundleAdjustment, np.ndarray]:
+    """A stage whose window is one keyframe 2 m to the right of the departing one at the origin, both
+    looking down +z; landmarks 0-2 at 10 m straight ahead, 1 only seen by the departing keyframe."""
+    stage = BundleAdjustment(BackendConfig(landmark_prior=factor))
+    stage.k, stage.px = np.array([[250.0, 0, 160], [0, 250.0, 120], [0, 0, 1]]), 1.0
+    stage.tracks = Tracks((240, 320), TrackConfig())  # none alive
+    old = Keyframe(0, np.eye(4), np.array([0, 1, 2]), np.zeros((3, 2)), np.ones(3), np.eye(4), 1)
+    right = np.eye(4)
+    right[0, 3] = 2.0
+    stage.keyframes = [Keyframe(1, right, np.array([0, 2]), np.zeros((2, 2)), np.ones(2), np.eye(4), 1)]
+    stage.points = {i: np.array([0.0, 0.0, 10.0]) for i in range(3)}
+    return stage, old
+
+
+def test_a_departing_keyframe_leaves_each_landmark_a_prior_long_along_its_ray():
+    stage, old = _departing_stage(3.0)
+    stage.point_priors[2] = (np.array([0.0, 0.0, 9.0]), np.eye(3))  # an older prior stays as it was
+    stage._keep_departing(old)
+    assert set(stage.point_priors) == {0, 2}  # 1: no window keyframe sees it any more
+    where, cov = stage.point_priors[0]
+    assert np.array_equal(where, [0.0, 0.0, 10.0]) and stage.point_priors[2][0][2] == 9.0
+    across = 10.0 * 0.5 / 250.0  # depth x the reprojection sigma in radians: 2 cm
+    sine = 2.0 / np.hypot(2.0, 10.0)  # the rays from the two keyframes
+    assert np.allclose(cov, np.diag([across ** 2, across ** 2, (3.0 * across / sine) ** 2]))  # along z: 0.31 m
+    stage._kill(np.array([0]))  # a track proved wrong: its landmark and prior go
+    assert 0 not in stage.point_priors and 2 in stage.point_priors
+    stage.keyframes = []
+    stage._forget_landmarks()  # nothing sees 2 any more
+    assert stage.point_priors == {} and stage.points == {}
+
+
+def test_without_landmark_priors_nothing_is_kept():
+    stage, old = _departing_stage(0.0)
+    stage._keep_departing(old)
+    assert stage.point_priors == {}

@@ -83,3 +83,33 @@ def test_the_prior_is_long_along_the_direction_and_tight_across():
     np.testing.assert_allclose(cov[5, 5], (0.5 * 2.0) ** 2)  # along z, the direction
     np.testing.assert_allclose(cov[3, 3], (2.0 * np.tan(np.radians(10.0))) ** 2)  # across
     assert np.allclose(cov[3:, 3:], cov[3:, 3:].T) and np.all(np.linalg.eigvalsh(cov) > 0)
+
+
+def test_a_landmark_prior_holds_the_depth_a_short_baseline_leaves_loose():
+    """Two keyframes 5 cm apart see points 15-25 m away through 0.3 px of noise: their depths are barely
+    determined (the rays meet at about 0.15 deg), and landmarks that start 20 % too far end far off;
+    a prior at the truth, long along the ray as `_keep_departing` makes it, brings them back."""
+    rng = np.random.default_rng(1)
+    points = np.c_[rng.uniform(-4, 4, 80), rng.uniform(-2, 2, 80), rng.uniform(15, 25, 80)]
+    truth = [pose([0.0, 0.0, 0.0], [0.0, 0.0, 0.0]), pose([0.0, 0.0, 0.0], [0.05, 0.0, 0.0])]
+    network = [np.eye(4), np.linalg.inv(truth[0]) @ truth[1]]
+
+    def depth_error(priors) -> float:
+        kfs = window(truth, points, network)
+        for kf in kfs:
+            kf.xy = kf.xy + rng.normal(0, 0.3, kf.xy.shape)
+        landmarks = {i: 1.2 * p for i, p in enumerate(points)}  # 20 % too far along the first ray
+        adjust(kfs, landmarks, K, px=1.0, scale=1.0, config=WindowConfig(iterations=20), priors=priors)
+        found = np.stack([landmarks[i] for i in range(len(points))])
+        return float(np.median(np.abs(np.linalg.norm(found, axis=1) / np.linalg.norm(points, axis=1) - 1)))
+
+    priors = {}
+    for i, p in enumerate(points):
+        ray = p / np.linalg.norm(p)
+        depth = float(np.linalg.norm(p))
+        across = depth * 0.5 / K[0, 0]
+        along = 3.0 * across / np.sin(np.radians(2.0))  # as if a wider baseline had left: about 0.9 m at 20 m
+        priors[i] = (p.copy(), across ** 2 * (np.eye(3) - np.outer(ray, ray)) + along ** 2 * np.outer(ray, ray))
+    free, held = depth_error(None), depth_error(priors)
+    assert free > 0.1, free  # measured 0.35: the observations alone cannot say where along the rays
+    assert held < 0.03, held  # measured 0.009

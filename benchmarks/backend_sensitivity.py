@@ -167,17 +167,26 @@ def _mean_log_ratio(runs: dict, other: dict | None, key: str) -> float | None:
     return float(np.mean(ratios)) if ratios else None
 
 
+def _by_clip(ratios: dict) -> dict[str, list[float]]:
+    """(clip, offset) -> value  ->  clip -> its values, in first-seen order."""
+    out: dict[str, list[float]] = {}
+    for (clip, _), value in ratios.items():
+        out.setdefault(clip, []).append(value)
+    return out
+
+
 def clip_interval(ratios: dict, draws: int = 4000, seed: int = 0) -> tuple[float, float] | None:
     """95 % interval of the mean of ``ratios`` ((clip, offset) -> log ratio) by a bootstrap over clips: the
     starts of one clip share its scene and move together, so the clips are the independent units (resampling
     single runs would call a clip's luck a finding). Each draw pools the drawn clips' runs, as the mean does.
     None with fewer than two clips. Seeded: the same figures give the same interval."""
-    clips = sorted({c for c, _ in ratios})
-    if len(clips) < 2:
+    grouped = _by_clip(ratios)
+    if len(grouped) < 2:
         return None
-    sums = np.array([sum(v for (c, _), v in ratios.items() if c == clip) for clip in clips])
-    counts = np.array([sum(1 for c, _ in ratios if c == clip) for clip in clips])
-    drawn = np.random.default_rng(seed).integers(0, len(clips), (draws, len(clips)))  # (draws, clips)
+    clips = sorted(grouped)  # a fixed order: the seeded draws pick the same clips
+    sums = np.array([sum(grouped[c]) for c in clips])
+    counts = np.array([len(grouped[c]) for c in clips])
+    drawn = np.random.default_rng(seed).integers(0, len(grouped), (draws, len(grouped)))  # (draws, clips)
     means = sums[drawn].sum(axis=1) / counts[drawn].sum(axis=1)
     low, high = np.percentile(means, [2.5, 97.5])
     return float(low), float(high)
@@ -185,7 +194,7 @@ def clip_interval(ratios: dict, draws: int = 4000, seed: int = 0) -> tuple[float
 
 def clips_better(ratios: dict) -> tuple[int, int] | None:
     """How many clips' mean log ratio is below zero and how many above."""
-    per_clip = [np.mean([v for (c, _), v in ratios.items() if c == clip]) for clip in dict.fromkeys(c for c, _ in ratios)]
+    per_clip = [np.mean(v) for v in _by_clip(ratios).values()]
     return (int(sum(m < 0 for m in per_clip)), int(sum(m > 0 for m in per_clip))) if per_clip else None
 
 
@@ -215,7 +224,7 @@ def reference_line(reference: dict) -> str:
 
 def line(summary: Summary) -> str:
     parts = [] if summary.log_ratio is None else [f"log ATE ratio {summary.log_ratio:+.3f}"]
-    if summary.log_ratio is not None and summary.interval is not None:
+    if summary.interval is not None:  # only where there is a log ratio
         low, high = summary.interval
         better, worse = summary.clips_better
         parts[-1] += f" (95 % {low:+.3f} to {high:+.3f} over clips; {better} clips lower, {worse} higher)"

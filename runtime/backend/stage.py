@@ -21,7 +21,6 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
 
 from mvoformer.runtime import geometry as G
@@ -209,9 +208,10 @@ class BundleAdjustment:
         found = V.relative_pose(xa, xb, self.k, c.epipolar_px * self.px)
         if found is None or found[1].sum() < c.min_map_inliers:
             return rot.T, None
-        if np.degrees(np.linalg.norm(cv2.Rodrigues(rot @ found[0][:3, :3])[0])) > TWISTED_PAIR_DEG:
+        motion = found[0]  # (4, 4) b in a, unit baseline
+        if np.degrees(np.linalg.norm(G.matrix_to_rotvec((rot @ motion[:3, :3])[None])[0])) > TWISTED_PAIR_DEG:
             return rot.T, None
-        return found[0][:3, :3], found[0][:3, 3]
+        return motion[:3, :3], motion[:3, 3]
 
     def _solve(self, ids: np.ndarray, xy: np.ndarray, predicted: np.ndarray, kill: bool = False) -> np.ndarray | None:
         have = np.fromiter((int(i) in self.points for i in ids), bool, ids.size)

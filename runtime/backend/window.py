@@ -100,10 +100,9 @@ def adjust(keyframes: list[Keyframe], points: dict[int, np.ndarray], k: np.ndarr
                 noise = noises[sigma] = gtsam.noiseModel.Robust.Create(huber, gtsam.noiseModel.Isotropic.Sigma(2, sigma))
             graph.add(gtsam.GenericProjectionFactorCal3_S2(uv, noise, a, POINT_KEY + int(i), cal))
         observations += int(seen.sum())
-    for i in used:
-        if priors and int(i) in priors:
-            where, cov = priors[int(i)]
-            graph.add(gtsam.PriorFactorPoint3(POINT_KEY + int(i), where, gtsam.noiseModel.Gaussian.Covariance(cov)))
+    for i in (int(i) for i in used if priors and int(i) in priors):
+        where, cov = priors[i]
+        graph.add(gtsam.PriorFactorPoint3(POINT_KEY + i, where, gtsam.noiseModel.Gaussian.Covariance(cov)))
     held = held_keyframes(config, len(keyframes))
     for a in range(held):
         graph.add(gtsam.PriorFactorPose3(a, _pose3(keyframes[a].pose), gtsam.noiseModel.Isotropic.Sigma(6, 1e-6)))

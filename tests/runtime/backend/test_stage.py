@@ -231,7 +231,7 @@ def test_a_turning_frame_keeps_the_rotation_only_fit():
     assert direction is None and _angle(rot, truth) < 0.05
 
 
-def _departing_stage(factor: float) -> tuple[BundleAdjustment, np.ndarray]:
+def _departing_stage(factor: float) -> tuple[BundleAdjustment, Keyframe]:
     """A stage whose window is one keyframe 2 m to the right of the departing one at the origin, both
     looking down +z; landmarks 0-2 at 10 m straight ahead, 1 only seen by the departing keyframe."""
     stage = BundleAdjustment(BackendConfig(landmark_prior=factor))

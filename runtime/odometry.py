@@ -48,6 +48,7 @@ class Odometry:
     >>> for frame, t in stream:               # frame: (H, W, 3) BGR uint8 as cv2 decodes it
     ...     for pose in vo.track(frame, t):   # the poses now final (with backend "none": this frame's)
     ...         print(pose.matrix)            # (4, 4) camera-to-world
+    >>> vo.latest()                           # the newest frame's pose now (the back end may refine it)
     >>> vo.finish()                           # the poses the back end still holds, at the end
 
     ``model_dir``: a model directory (`ModelSpec` or path; None: the bundled default model) for the
@@ -92,6 +93,7 @@ class Odometry:
         self.chain.reset()
         self.stage.reset()
         self.frames = 0
+        self._last: Pose | None = None  # the newest final pose
 
     def check_frame(self, frame: np.ndarray) -> None:
         """Preprocess ``frame`` as `track` would, without tracking it: what this odometry cannot take (its
@@ -128,8 +130,23 @@ class Odometry:
             final = self.stage.flush()
         return self._poses(final)
 
+    def latest(self) -> Pose | None:
+        """The newest frame's pose as it stands now, at no latency (None before the first frame): the final
+        one where the stage has released it, else the stage's current estimate, chained from the last final
+        pose as `track` will chain the final one (which the window may still move: it comes from `track`
+        later). The chain itself does not move; a stage without ``peek`` gives its newest final pose."""
+        held = self.stage.peek() if hasattr(self.stage, "peek") else []
+        if not held:
+            return self._last
+        matrix = self.chain.after(np.stack([m for _, m in held]), [r.step_length for r, _ in held])
+        record = held[-1][0]
+        return Pose(record.timestamp, matrix, record.pair.motion, record)
+
     def _poses(self, final: Final) -> list[Pose]:
-        return [self._pose(record, motion) for record, motion in final]
+        poses = [self._pose(record, motion) for record, motion in final]
+        if poses:
+            self._last = poses[-1]
+        return poses
 
     def _pose(self, record: FrameRecord, motion: np.ndarray | None) -> Pose:
         if motion is None:

@@ -46,6 +46,15 @@ class PoseChain:
         self._pose = self._pose @ motions_to_matrices(scale_step(motion, self.scale, step_length)[None])[0]
         return self.pose
 
+    def after(self, motions: np.ndarray, step_lengths: list[float | None]) -> np.ndarray:
+        """The camera pose (4, 4) that stepping through motions (N, 6) would give, without stepping: the
+        chain stays where it is. In one batch, the same pose as N `step` calls."""
+        scaled = np.stack([scale_step(m, self.scale, n) for m, n in zip(motions, step_lengths)])
+        pose = self._pose
+        for m in motions_to_matrices(scaled):
+            pose = pose @ m
+        return ned_to_camera(pose[None])[0]
+
     @property
     def pose(self) -> np.ndarray:
         """(4, 4) camera-to-world of the latest frame, camera convention."""

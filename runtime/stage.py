@@ -3,7 +3,8 @@
 The odometry hands every tracked frame to the stage as a `FrameRecord`; the stage answers with the frames
 that are now final, in frame order, each with its final motion. A stage that refines motions over a window
 (bundle adjustment over flow tracks) holds frames back until they are settled, so it may answer with none
-now and several later; ``flush`` releases the rest at the end of a stream (or on Ctrl-C). `PassThrough`
+now and several later; ``flush`` releases the rest at the end of a stream (or on Ctrl-C). ``peek`` shows the held frames as they stand now
+without releasing them (the newest pose at no latency, for control loops and live views). `PassThrough`
 makes every frame final at once with the source's own motion: the runtime's behaviour without a back end.
 """
 
@@ -41,6 +42,10 @@ class TrajectoryStage(Protocol):
     def flush(self) -> Final:
         """The frames still held, in order (end of stream, Ctrl-C)."""
 
+    def peek(self) -> Final:
+        """The frames still held, in order, with their motions as the stage now estimates them, without
+        releasing them (they may still change): what a caller needs for the newest pose at no latency."""
+
     def reset(self) -> None:
         """Forget the sequence (the next record starts a new one)."""
 
@@ -64,6 +69,9 @@ class PassThrough:
         return [(record, None if record.pair is None else record.pair.motion)]
 
     def flush(self) -> Final:
+        return []
+
+    def peek(self) -> Final:
         return []
 
     def reset(self) -> None:

@@ -2,7 +2,9 @@
 
 Per frame (as the odometry hands out final poses): the camera as a frustum at its pose (``world/camera``:
 Transform3D + Pinhole of the preprocessed camera), the trajectory so far (``world/trajectory``), the frame
-itself (``world/camera/image``) and its flow as a colour wheel image (``flow``). The ground truth, when
+itself (``world/camera/image``) and its flow as a colour wheel image (``flow``). Behind the back end final
+poses come a few keyframes late, so each tracked frame's provisional pose (`Odometry.latest`) is shown at
+once too, as an orange frustum (``world/live``). The ground truth, when
 given, is logged once as a line (``world/ground_truth``), aligned onto the estimate's first pose. Time
 lines: ``frame`` (index) and ``time`` (the frames' timestamps, seconds). Poses are in the camera
 convention (x right, y down, z forward), the world that of the first camera: the view coordinates say so.
@@ -21,6 +23,7 @@ import numpy as np
 from mvoformer.runtime.preprocess import to_image_u8
 
 TRAIL = 2000  # trajectory points logged at most (a long run keeps the most recent)
+LIVE_COLOUR = [255, 140, 0]  # the provisional frustum
 JPEG_QUALITY = 85  # frames and flow are logged as JPEG: a tenth of the raw size in a recording
 
 
@@ -85,6 +88,16 @@ class RunView:
             self.stream.log("world/camera/image", rr.Image(to_image_u8(image)).compress(jpeg_quality=JPEG_QUALITY))
         if flow is not None:
             self.stream.log("flow", rr.Image(flow_image(flow)).compress(jpeg_quality=JPEG_QUALITY))
+
+    def live(self, pose, k: np.ndarray, size: tuple[int, int]) -> None:
+        """The newest frame's provisional `runtime.odometry.Pose` (its pose now, which the back end may
+        still move) at that frame's time: an orange frustum ahead of the final ones."""
+        rr = self.rr
+        self.stream.set_time("frame", sequence=int(pose.record.index))
+        self.stream.set_time("time", duration=float(pose.timestamp))
+        self.stream.log("world/live", rr.Transform3D(translation=pose.matrix[:3, 3], mat3x3=pose.matrix[:3, :3]))
+        self.stream.log("world/live", rr.Pinhole(image_from_camera=k, resolution=[size[1], size[0]],
+                                                 image_plane_distance=0.5, color=LIVE_COLOUR))
 
     def add(self, index: int, pose) -> None:
         """A final `runtime.odometry.Pose`, with the frame, camera and flow of its record."""

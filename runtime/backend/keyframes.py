@@ -27,12 +27,26 @@ class Keyframe:
         self.ids, self.xy, self.weight = self.ids[keep], self.xy[keep], self.weight[keep]
 
 
-def interpolate(a: np.ndarray, b: np.ndarray, alpha: float) -> np.ndarray:
-    """SE(3) interpolation between two (4, 4) poses (rotation along the geodesic): alpha 0 -> a, 1 -> b."""
-    rotvec = G.matrix_to_rotvec((a[:3, :3].T @ b[:3, :3])[None])[0]
-    out = np.eye(4)
-    out[:3, :3] = a[:3, :3] @ G.rotvec_to_matrix((alpha * rotvec)[None])[0]
-    out[:3, 3] = (1 - alpha) * a[:3, 3] + alpha * b[:3, 3]
+def interpolate(a: np.ndarray, b: np.ndarray, alpha) -> np.ndarray:
+    """SE(3) interpolation between (4, 4) poses, or (N, 4, 4) batches with (N,) alphas (rotation along the
+    geodesic): alpha 0 -> a, 1 -> b. A batch gives each row bit for bit what the row alone gives."""
+    a3, b3 = np.asarray(a, np.float64).reshape(-1, 4, 4), np.asarray(b, np.float64).reshape(-1, 4, 4)
+    alpha = np.broadcast_to(np.asarray(alpha, np.float64), (a3.shape[0],))
+    rotvec = G.matrix_to_rotvec(np.transpose(a3[:, :3, :3], (0, 2, 1)) @ b3[:, :3, :3])  # (N, 3)
+    out = np.tile(np.eye(4), (a3.shape[0], 1, 1))
+    out[:, :3, :3] = a3[:, :3, :3] @ G.rotvec_to_matrix(alpha[:, None] * rotvec)
+    out[:, :3, 3] = (1 - alpha)[:, None] * a3[:, :3, 3] + alpha[:, None] * b3[:, :3, 3]
+    return out.reshape(np.shape(a))
+
+
+def pending_poses(pending) -> np.ndarray:
+    """(N, 4, 4) `Pending.pose` of N pending frames in one batch (the same poses, bit for bit)."""
+    out = np.stack([p.before.pose @ p.rel_before for p in pending])
+    both = [i for i, p in enumerate(pending) if p.after is not None]
+    if both:
+        after = np.stack([pending[i].after.pose @ pending[i].rel_after for i in both])
+        alpha = np.array([pending[i].alpha for i in both])
+        out[both] = interpolate(out[both], after, alpha)
     return out
 
 
@@ -58,8 +72,12 @@ class Pending:
         a = self.before.pose @ self.rel_before
         if self.after is None:
             return a
-        b = self.after.pose @ self.rel_after
-        return interpolate(a, b, (self.frame - self.before.frame) / max(self.after.frame - self.before.frame, 1))
+        return interpolate(a, self.after.pose @ self.rel_after, self.alpha)
+
+    @property
+    def alpha(self) -> float:
+        """Where the frame lies between its keyframes: 0 at the one before, 1 at the one after."""
+        return (self.frame - self.before.frame) / max(self.after.frame - self.before.frame, 1)
 
     def solve_on(self, landmarks: dict, minimum: int) -> tuple[np.ndarray, np.ndarray]:
         """The tracks (ids, xy) to solve the final pose on: those both keyframes around it saw and that have a

@@ -25,7 +25,7 @@ import numpy as np
 
 from mvoformer.runtime import geometry as G
 from mvoformer.runtime.backend import geometry as V
-from mvoformer.runtime.backend.keyframes import Keyframe, Pending
+from mvoformer.runtime.backend.keyframes import Keyframe, Pending, pending_poses
 from mvoformer.runtime.backend.tracks import REFERENCE_WIDTH, TrackConfig, Tracks, sample_map
 from mvoformer.runtime.backend.window import WindowConfig, adjust, held_keyframes
 from mvoformer.runtime.dis_flow import grey_u8
@@ -146,6 +146,17 @@ class BundleAdjustment:
         final = [self._hand_out(p) for p in self.pending]  # at the end: no latency to count
         self.pending.clear()
         return final
+
+    def peek(self) -> Final:
+        """The held frames' motions as the window stands now, not released: each frame's pose from its
+        keyframes (`Pending.pose`; the newest one's is its PnP pose of this frame), without the final
+        hand-out's second PnP solve, and in one batch (about 1 ms for 40 held frames on a 2-core AMD EPYC)."""
+        if not self.pending:
+            return []
+        poses = pending_poses(self.pending)  # (N, 4, 4)
+        before = np.concatenate([self.emitted[None], poses[:-1]])
+        motions = G.matrices_to_motions(G.camera_to_ned(np.linalg.inv(before) @ poses))  # (N, 6)
+        return [(p.record, m) for p, m in zip(self.pending, motions)]
 
     def describe(self) -> str:
         c = self.config

@@ -23,12 +23,17 @@ from mvoformer.runtime.trajectory import Convention, Trajectory
 
 
 def track_frames(odometry: Odometry, frames: Iterable[Frame], steps: GroundTruthSteps | None = None,
-                 stop: Callable[[], bool] = lambda: False) -> Iterator[Pose]:
-    """Every final pose of ``frames``, in frame order; ``steps`` gives scale mode ``gt`` its step lengths."""
+                 stop: Callable[[], bool] = lambda: False, tracked: Callable[[], None] | None = None
+                 ) -> Iterator[Pose]:
+    """Every final pose of ``frames``, in frame order; ``steps`` gives scale mode ``gt`` its step lengths;
+    ``tracked`` is called after each frame is tracked and its final poses taken (a live view asks for the
+    newest pose there)."""
     prev_t: float | None = None
     for frame in frames:
         step = steps.length(prev_t, frame.timestamp) if steps is not None and prev_t is not None else None
         yield from odometry.track(frame.image, frame.timestamp, step)
+        if tracked is not None:
+            tracked()
         prev_t = frame.timestamp
         if stop():
             break

@@ -137,7 +137,8 @@ class RunPlan:
                 progress.update(result.frames)
 
             try:
-                for pose in track_frames(self.odometry, self.frames, self.steps, stop=lambda: stop.requested):
+                for pose in track_frames(self.odometry, self.frames, self.steps, stop=lambda: stop.requested,
+                                         tracked=None if view is None else lambda: self._live(view)):
                     write(pose)
             except KeyboardInterrupt:  # a second Ctrl-C: stop at once, still writing what the back end holds
                 result.interrupted = True
@@ -157,6 +158,13 @@ class RunPlan:
         if o.json is not None:
             write_record(o.json, run_record(self, result))
         return result
+
+    def _live(self, view: RunView) -> None:
+        """The newest frame's provisional pose into the view (the final one follows when the window lets
+        it go)."""
+        pose = self.odometry.latest()
+        if pose is not None:
+            view.live(pose, pose.record.intrinsics.matrix(), pose.record.image.shape[-2:])
 
     def _view(self, files: ExitStack) -> RunView | None:
         """The Rerun view of the run (--viz, --rrd), closed with the files."""

@@ -101,8 +101,11 @@ def test_rrd_recording_of_a_run(tmp_path, mvo_run):
     listing = subprocess.run([str(cli), "rrd", "print", str(rrd)], capture_output=True, text=True,
                              env={**os.environ, "CI": "1"}, timeout=120).stdout
     chunks = [line for line in listing.splitlines() if line.startswith("Chunk(")]
-    poses = sum(int(c.split(" with ")[1].split()[0]) for c in chunks if " - /world/camera - " in c and "Transform3D" in c)
-    assert poses == 20 and any(" - /world/ground_truth - " in c for c in chunks)
+    def rows(entity: str) -> int:
+        return sum(int(c.split(" with ")[1].split()[0]) for c in chunks if f" - {entity} - " in c and "Transform3D" in c)
+
+    assert rows("/world/camera") == 20 and any(" - /world/ground_truth - " in c for c in chunks)
+    assert rows("/world/live") == 20  # each tracked frame's provisional pose, at once
 
 
 def test_viewer_and_recording_need_the_viz_extra(tmp_path):

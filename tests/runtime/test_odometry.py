@@ -97,3 +97,19 @@ def test_a_motion_source_replaces_the_model(clip):
     assert len(poses) == 3 and vo.times.calls["geometry"] == 2  # the baseline's stages in the same table
     with pytest.raises(AttributeError):
         vo.providers  # noqa: B018 - onnxruntime's providers exist for the network source only
+
+
+def test_the_latest_pose_is_the_newest_final_one_where_nothing_is_held(clip):
+    """Without a back end every frame is final at once, so `latest` is the pose `track` just returned; a
+    stage with no estimate of its own for what it holds (``peek`` empty) gives its newest final pose."""
+    frames, k = clip
+    vo = Odometry(intrinsics=k, backend="none")
+    assert vo.latest() is None
+    for i, frame in enumerate(frames):
+        (pose,) = vo.track(frame, 0.1 * i)
+        assert vo.latest() is pose
+    delayed = Odometry(intrinsics=k, backend=Delay(2))
+    released = [p for frame in frames[:4] for p in delayed.track(frame)]
+    assert delayed.latest() is released[-1] and released[-1].record.index == 1
+    delayed.reset()
+    assert delayed.latest() is None

@@ -35,3 +35,18 @@ def test_gt_mode_needs_a_length_and_zero_motion_stays_zero():
     with pytest.raises(ValueError, match="step length"):
         scale_step(np.ones(6), ScaleMode.GT)
     np.testing.assert_array_equal(scale_step(np.zeros(6), ScaleMode.UNIT)[:3], 0)
+
+
+@pytest.mark.parametrize("mode", [ScaleMode.NETWORK, ScaleMode.GT])
+def test_the_pose_after_some_motions_is_what_stepping_gives_and_the_chain_stays(mode):
+    rng = np.random.default_rng(1)
+    motions = rng.normal(scale=[0.5, 0.1, 0.1, 0.02, 0.02, 0.02], size=(8, 6))
+    lengths = list(rng.uniform(0.5, 2.0, 8)) if mode is ScaleMode.GT else [None] * 8
+    chain = PoseChain(mode)
+    chain.step(motions[0], lengths[0])
+    start = chain.pose
+    ahead = chain.after(motions[1:], lengths[1:])
+    assert np.array_equal(chain.pose, start)  # not stepped
+    for m, n in zip(motions[1:], lengths[1:]):
+        stepped = chain.step(m, n)
+    np.testing.assert_allclose(ahead, stepped, atol=1e-12)

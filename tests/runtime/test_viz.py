@@ -5,6 +5,7 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -40,6 +41,9 @@ def test_a_recording_holds_every_pose(tmp_path):
         image = rng.uniform(0, 255, (1, 3, 24, 32)).astype(np.float32)
         flow = rng.normal(0, 1, (1, 2, 24, 32)).astype(np.float32)
         view.pose(i, 0.1 * i, pose, K, (24, 32), image, flow if i else None)
+        if i % 2:  # the provisional pose of a newer frame (`Odometry.latest`)
+            newer = SimpleNamespace(matrix=pose, timestamp=0.1 * i + 0.3, record=SimpleNamespace(index=i + 3))
+            view.live(newer, K, (24, 32))
     view.close()
     assert rerun_cli("rrd", "verify", str(rrd)).returncode == 0
     listing = rerun_cli("rrd", "print", str(rrd)).stdout
@@ -55,3 +59,4 @@ def test_a_recording_holds_every_pose(tmp_path):
     assert rows("/world/camera/image", "EncodedImage:blob") == 10
     assert rows("/flow", "EncodedImage:blob") == 9
     assert rows("/world/ground_truth", "LineStrips3D:strips") == 1
+    assert rows("/world/live", "Transform3D:translation") == 5 and rows("/world/live", "Pinhole:color") == 5

@@ -164,6 +164,28 @@ def test_the_window_holds_poses_back_and_finish_hands_them_out():
     assert vo.finish() == []
 
 
+def test_the_newest_pose_is_there_at_once_and_asking_for_it_changes_nothing():
+    """Behind the window `latest` gives each frame's pose as soon as it is tracked (the window's estimate,
+    near where the frame ends up) and asking for it leaves the final poses exactly as they were."""
+    cap = cv2.VideoCapture(str(SAMPLE / "clip.mp4"))
+    frames = [cap.read()[1] for _ in range(30)]
+    k = tuple(float(v) for v in (SAMPLE / "intrinsics.txt").read_text().split())
+    plain, asked = Odometry(intrinsics=k), Odometry(intrinsics=k)
+    reference = [p for i, f in enumerate(frames) for p in plain.track(f, i / 10.0)] + plain.finish()
+    final, newest, held = [], [], []
+    for i, frame in enumerate(frames):
+        final += asked.track(frame, i / 10.0)
+        newest.append(asked.latest())
+        held.append(i + 1 - len(final))
+        assert newest[-1].timestamp == i / 10.0
+    final += asked.finish()
+    assert len(final) == 30 and all(np.array_equal(a.matrix, b.matrix) for a, b in zip(final, reference))
+    assert max(held) >= 10  # the frames the window held while their newest pose was already there
+    path = np.linalg.norm(np.diff([p.matrix[:3, 3] for p in final], axis=0), axis=1)
+    apart = np.linalg.norm([p.matrix[:3, 3] - f.matrix[:3, 3] for p, f in zip(newest, final)], axis=1)
+    assert np.median(apart) < 0.3 * np.median(path), (np.median(apart), np.median(path))  # measured 0.064
+
+
 def test_the_back_end_works_in_the_pixel_convention_of_the_resized_frames():
     """A frame larger than the network's input is resized: the back end's camera is the preprocessor's
     pixel_intrinsics (OpenCV's pixel centres on the resized image), not the network's official transform."""

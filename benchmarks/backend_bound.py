@@ -22,7 +22,6 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
-from typing import List, Optional
 
 import gtsam
 import numpy as np
@@ -30,12 +29,10 @@ import typer
 
 from mvoformer.runtime.backend.stage import BackendConfig, BundleAdjustment
 from mvoformer.runtime.backend.tracks import REFERENCE_WIDTH
-from mvoformer.runtime.errors import one_line_errors
 from mvoformer.runtime.evaluation.association import match_timestamps
 from mvoformer.runtime.stage import FrameRecord
 from mvoformer.runtime.trajectory import Trajectory
 
-from benchmarks import _accuracy_options as opt
 from benchmarks import backend_sensitivity as bs
 from benchmarks._accuracy_methods import MethodRun, run_baseline, score
 from benchmarks._common import provenance
@@ -167,29 +164,7 @@ def run(opts: AccuracyOptions, clips: list[Path] = ()) -> dict:
             "clips": results}
 
 
-app = typer.Typer(add_completion=False, pretty_exceptions_enable=False)
-
-
-@app.command()
-@one_line_errors
-def main_command(
-    model: Optional[Path] = typer.Option(None, "--model", help="A model directory (default: the bundled model)."),
-    synthetic_sequences: int = opt.SYNTHETIC_SEQUENCES,
-    synthetic_frames: int = opt.SYNTHETIC_FRAMES,
-    synthetic_size: str = opt.SYNTHETIC_SIZE,
-    skip_shared: bool = opt.SKIP_SHARED,
-    data_root: Path = opt.DATA_ROOT,
-    max_frames: Optional[int] = opt.MAX_FRAMES,
-    clips: List[Path] = bs.CLIPS,
-    threads: int = opt.THREADS,
-    json_out: Optional[Path] = typer.Option(None, "--json", help="Record path (default: "
-                                            "benchmarks/results/backend_bound_<date>.json)."),
-) -> None:
-    """Per clip: the back end's ATE against a batch adjustment of its own tracks started at the truth."""
-    opts = bs.moving_clip_options(model, synthetic_sequences, synthetic_frames, synthetic_size, skip_shared,
-                                  data_root, max_frames, threads)
-    record = run(opts, list(clips))
-    typer.echo(f"record: {bs.write_record(record, json_out, 'backend_bound')}")
+app = bs.clip_tool("backend_bound", run, "Per clip: the back end's ATE against a batch adjustment of its own tracks started at the truth.")
 
 
 def main() -> None:

@@ -30,7 +30,7 @@ import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import List, Optional
+from typing import Callable, List, Optional
 
 import numpy as np
 import typer
@@ -106,14 +106,19 @@ def record_sequence(seq: EvalSequence, spec: ModelSpec, threads: int) -> list[Fr
     return stage.records
 
 
+def restart(records: list[FrameRecord], offset: int) -> list[FrameRecord]:
+    """``records[offset:]`` as a sequence of its own: the first one starts it (no pair), indices from 0."""
+    chosen = records[offset:]
+    return [dataclasses.replace(chosen[0], index=0, pair=None)] + [
+        dataclasses.replace(r, index=i) for i, r in enumerate(chosen[1:], 1)]
+
+
 def replay(records: list[FrameRecord], config: BackendConfig, offset: int = 0,
            stage: BundleAdjustment | None = None) -> MethodRun:
     """The back end over ``records[offset:]`` (the first one starts the sequence) -> its run: trajectory,
     final motions, seconds of the back end alone. ``stage``: the back end to replay (a fresh
     `BundleAdjustment` of ``config`` unless given)."""
-    chosen = records[offset:]
-    chosen = [dataclasses.replace(chosen[0], index=0, pair=None)] + [
-        dataclasses.replace(r, index=i) for i, r in enumerate(chosen[1:], 1)]
+    chosen = restart(records, offset)
     stage = stage if stage is not None else BundleAdjustment(config)
     chain, poses, motions = PoseChain(ScaleMode.NETWORK), [], []
     t0 = time.perf_counter()
@@ -246,6 +251,35 @@ def moving_clip_options(model: Path | None, synthetic_sequences: int, synthetic_
     return AccuracyOptions(model, synthetic_sequences, synthetic_frames, parse_size(synthetic_size),
                            threads=threads, skip_shared=skip_shared, data_root=data_root, datasets=MOVING_CLIPS,
                            max_frames=max_frames)
+
+
+def clip_tool(name: str, run_clips: Callable[[AccuracyOptions, list[Path]], dict], summary: str) -> typer.Typer:
+    """The command of a per-clip replay tool (`backend_bound`, `provisional`): the accuracy benchmark's moving
+    clips and synthetic set, ``--clip`` folders, and the JSON record benchmarks/results/<name>_<date>.json.
+    ``run_clips(options, clips)`` measures and returns the record; ``summary``: the command's help line."""
+    tool = typer.Typer(add_completion=False, pretty_exceptions_enable=False)
+
+    @tool.command(help=summary)
+    @one_line_errors
+    def command(
+        model: Optional[Path] = typer.Option(None, "--model", help="A model directory (default: the bundled model)."),
+        synthetic_sequences: int = opt.SYNTHETIC_SEQUENCES,
+        synthetic_frames: int = opt.SYNTHETIC_FRAMES,
+        synthetic_size: str = opt.SYNTHETIC_SIZE,
+        skip_shared: bool = opt.SKIP_SHARED,
+        data_root: Path = opt.DATA_ROOT,
+        max_frames: Optional[int] = opt.MAX_FRAMES,
+        clips: List[Path] = CLIPS,
+        threads: int = opt.THREADS,
+        json_out: Optional[Path] = typer.Option(None, "--json", help=f"Record path (default: "
+                                                f"benchmarks/results/{name}_<date>.json)."),
+    ) -> None:
+        opts = moving_clip_options(model, synthetic_sequences, synthetic_frames, synthetic_size, skip_shared,
+                                   data_root, max_frames, threads)
+        record = run_clips(opts, list(clips))
+        typer.echo(f"record: {write_record(record, json_out, name)}")
+
+    return tool
 
 
 def write_record(record: dict, json_out: Path | None, name: str) -> Path:

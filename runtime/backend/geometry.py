@@ -89,18 +89,25 @@ def triangulate(pose_a: np.ndarray, pose_b: np.ndarray, xy_a: np.ndarray, xy_b: 
 def solve_pnp(points: np.ndarray, xy: np.ndarray, k: np.ndarray, predicted: np.ndarray, limit_px: float,
               min_points: int) -> tuple[np.ndarray | None, np.ndarray]:
     """The camera-to-world pose that best projects world points (N, 3) onto their tracks (N, 2): OpenCV's
-    iterative PnP from ``predicted`` (EPnP + RANSAC first when the prediction is far off), points beyond
-    ``limit_px`` dropped and the pose solved again. Returns (pose or None, (N,) outlier mask)."""
+    iterative PnP from ``predicted`` (EPnP + RANSAC first when the prediction is far off, and then from its
+    inliers only), points beyond ``limit_px`` dropped and the pose solved again. Returns (pose or None, (N,)
+    outlier mask)."""
     none = np.zeros(points.shape[0], bool)
     cw = world_to_camera(predicted)
     rvec, _ = cv2.Rodrigues(cw[:3, :3])
     tvec = cw[:3, 3].copy().reshape(3, 1)
+    keep = np.ones(points.shape[0], bool)
     if np.median(_reprojection_cw(cw, points, xy, k)) > limit_px:
         ok, rvec, tvec, inl = cv2.solvePnPRansac(points, xy, k, None, reprojectionError=limit_px,
                                                   iterationsCount=100, flags=cv2.SOLVEPNP_EPNP)
         if not ok or inl is None or len(inl) < min_points:
             return None, none
-    keep = np.ones(points.shape[0], bool)
+        # RANSAC's outliers would pull the first least-squares solve off its minimum, where too few points
+        # reproject within the limit: the map was lost where RANSAC had the pose (KITTI 01, replays).
+        # (Starting from the prediction's inliers too, where no RANSAC is needed, kept maps longer on poorer
+        # landmarks: KITTI 01 worse, replays.)
+        keep[:] = False
+        keep[inl.ravel()] = True
     for _ in range(3):
         ok, rvec, tvec = cv2.solvePnP(points[keep], xy[keep], k, None, rvec, tvec, useExtrinsicGuess=True,
                                       flags=cv2.SOLVEPNP_ITERATIVE)

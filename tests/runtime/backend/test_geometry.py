@@ -1,5 +1,6 @@
 """The back end's geometry on exact, analytic cases: projection, triangulation, PnP, parallax."""
 
+import cv2
 import numpy as np
 import pytest
 
@@ -79,3 +80,20 @@ def test_relative_pose_is_the_essential_matrix_solution_with_a_unit_baseline():
     np.testing.assert_allclose(rel[:3, :3], b[:3, :3], atol=2e-4)
     np.testing.assert_allclose(rel[:3, 3], b[:3, 3] / np.linalg.norm(b[:3, 3]), atol=1e-3)
     assert inliers[:20].sum() <= 2 and inliers[20:].mean() > 0.99  # a random shift can land on its epipolar line
+
+
+def test_pnp_from_a_poor_guess_refines_on_ransac_s_inliers_only():
+    """Two fifths of the tracks gross outliers and a guess 6 deg off: RANSAC finds the inliers, and the first
+    least-squares solve starts from them alone (from every point, the outliers pull it where fewer than
+    ``min_points`` reproject within the limit, and the pose is lost although RANSAC had it)."""
+    points = scene(40)
+    truth = pose([0.02, -0.1, 0.01], [0.3, -0.1, 1.0])
+    xy = pixels(truth, points)
+    rng = np.random.default_rng(100)
+    angle = rng.uniform(0, 2 * np.pi, 16)
+    xy[:16] += rng.uniform(20, 80, 16)[:, None] * np.c_[np.cos(angle), np.sin(angle)]  # 16 of 40, 20-80 px off
+    cv2.setRNGSeed(0)  # RANSAC's draws
+    found, outliers = V.solve_pnp(points, xy, K, pose([0.0, 0.0, 0.0], [0.0, 0.0, 0.0]), limit_px=3.0, min_points=15)
+    assert found is not None
+    np.testing.assert_allclose(found, truth, atol=1e-6)
+    assert outliers[:16].all() and not outliers[16:].any()

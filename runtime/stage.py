@@ -3,9 +3,10 @@
 The odometry hands every tracked frame to the stage as a `FrameRecord`; the stage answers with the frames
 that are now final, in frame order, each with its final motion. A stage that refines motions over a window
 (bundle adjustment over flow tracks) holds frames back until they are settled, so it may answer with none
-now and several later; ``flush`` releases the rest at the end of a stream (or on Ctrl-C). ``peek`` shows the held frames as they stand now
-without releasing them (the newest pose at no latency, for control loops and live views). `PassThrough`
-makes every frame final at once with the source's own motion: the runtime's behaviour without a back end.
+now and several later; ``flush`` releases the rest at the end of a stream (or on Ctrl-C), and ``peek``
+shows them as they stand now without releasing them (the newest pose at no latency, for control loops and
+live views). `PassThrough` makes every frame final at once with the source's own motion: the runtime's
+behaviour without a back end.
 """
 
 from __future__ import annotations

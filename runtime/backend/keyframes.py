@@ -27,7 +27,7 @@ class Keyframe:
         self.ids, self.xy, self.weight = self.ids[keep], self.xy[keep], self.weight[keep]
 
 
-def interpolate(a: np.ndarray, b: np.ndarray, alpha) -> np.ndarray:
+def interpolate(a: np.ndarray, b: np.ndarray, alpha: float | np.ndarray) -> np.ndarray:
     """SE(3) interpolation between (4, 4) poses, or (N, 4, 4) batches with (N,) alphas (rotation along the
     geodesic): alpha 0 -> a, 1 -> b. A batch gives each row bit for bit what the row alone gives."""
     a3, b3 = np.asarray(a, np.float64).reshape(-1, 4, 4), np.asarray(b, np.float64).reshape(-1, 4, 4)
@@ -39,7 +39,7 @@ def interpolate(a: np.ndarray, b: np.ndarray, alpha) -> np.ndarray:
     return out.reshape(np.shape(a))
 
 
-def pending_poses(pending) -> np.ndarray:
+def pending_poses(pending: list[Pending]) -> np.ndarray:
     """(N, 4, 4) `Pending.pose` of N pending frames in one batch (the same poses, bit for bit)."""
     out = np.stack([p.before.pose @ p.rel_before for p in pending])
     both = [i for i, p in enumerate(pending) if p.after is not None]

@@ -114,21 +114,31 @@ def restart(records: list[FrameRecord], offset: int) -> list[FrameRecord]:
 
 
 def replay(records: list[FrameRecord], config: BackendConfig, offset: int = 0,
-           stage: BundleAdjustment | None = None) -> MethodRun:
+           stage: BundleAdjustment | None = None,
+           after_push: Callable[[BundleAdjustment, PoseChain], None] | None = None) -> MethodRun:
     """The back end over ``records[offset:]`` (the first one starts the sequence) -> its run: trajectory,
     final motions, seconds of the back end alone. ``stage``: the back end to replay (a fresh
-    `BundleAdjustment` of ``config`` unless given)."""
+    `BundleAdjustment` of ``config`` unless given); ``after_push(stage, chain)``: called after each frame,
+    once its final poses are chained (not timed)."""
     chosen = restart(records, offset)
     stage = stage if stage is not None else BundleAdjustment(config)
     chain, poses, motions = PoseChain(ScaleMode.NETWORK), [], []
-    t0 = time.perf_counter()
-    for _, motion in [*(f for r in chosen for f in stage.push(r)), *stage.flush()]:
-        if motion is None:
-            poses.append(chain.pose)
-        else:
-            poses.append(chain.step(motion))
-            motions.append(motion)
-    seconds = time.perf_counter() - t0
+
+    def take(released) -> None:
+        for _, motion in released:
+            poses.append(chain.pose if motion is None else chain.step(motion))
+            if motion is not None:
+                motions.append(motion)
+
+    t0, hooked = time.perf_counter(), 0.0
+    for record in chosen:
+        take(stage.push(record))
+        if after_push is not None:
+            t1 = time.perf_counter()
+            after_push(stage, chain)
+            hooked += time.perf_counter() - t1
+    take(stage.flush())
+    seconds = time.perf_counter() - t0 - hooked
     trajectory = Trajectory(np.stack(poses), np.array([r.timestamp for r in chosen]), "camera")
     return MethodRun(trajectory, np.asarray(motions).reshape(-1, 6), seconds)
 

@@ -24,6 +24,7 @@ import numpy as np
 import typer
 
 from mvoformer.runtime.backend.stage import BackendConfig, BundleAdjustment
+from mvoformer.runtime.odometry import provisional
 from mvoformer.runtime.pose_chain import PoseChain, ScaleMode
 from mvoformer.runtime.stage import FrameRecord
 from mvoformer.runtime.trajectory import Trajectory
@@ -36,34 +37,30 @@ from benchmarks.accuracy import AccuracyOptions, load_model
 
 def provisional_and_final(records: list[FrameRecord]) -> tuple[np.ndarray, np.ndarray, list[float]]:
     """The default back end over ``records`` -> provisional poses (N, 4, 4) (the newest pose after each
-    frame, as `Odometry.latest` chains it), final poses (N, 4, 4), and the seconds of each provisional call."""
-    stage, chain = BundleAdjustment(BackendConfig()), PoseChain(ScaleMode.NETWORK)
-    provisional, final, seconds = [], [], []
+    frame, as `Odometry.latest` has it), final poses (N, 4, 4), and the seconds of each provisional call."""
+    newest, seconds = [], []
 
-    def take(released) -> None:
-        final.extend(chain.pose if motion is None else chain.step(motion) for _, motion in released)
-
-    for record in records:
-        take(stage.push(record))
+    def take_newest(stage: BundleAdjustment, chain: PoseChain) -> None:
         t0 = time.perf_counter()
-        held = stage.peek()
-        provisional.append(chain.after(np.stack([m for _, m in held]), [None] * len(held)) if held else chain.pose)
+        found = provisional(stage, chain)
         seconds.append(time.perf_counter() - t0)
-    take(stage.flush())
-    return np.stack(provisional), np.stack(final), seconds
+        newest.append(chain.pose if found is None else found[1])
+
+    final = bs.replay(records, BackendConfig(), after_push=take_newest).trajectory.poses
+    return np.stack(newest), final, seconds
 
 
 def measure(records: list[FrameRecord], gt: Trajectory, t_max_diff: float) -> dict:
-    provisional, final, seconds = provisional_and_final(bs.restart(records, 0))
+    newest, final, seconds = provisional_and_final(records)
     stamps = np.array([r.timestamp for r in records])
     chain = PoseChain(ScaleMode.NETWORK)  # the network's motions chained (--backend none): also at no latency
     raw = np.stack([chain.pose] + [chain.step(r.pair.motion) for r in records[1:]])
     out = {}
-    for name, poses in (("provisional", provisional), ("final", final), ("raw", raw)):
+    for name, poses in (("provisional", newest), ("final", final), ("raw", raw)):
         values = score(MethodRun(Trajectory(poses, stamps, "camera"), np.zeros((0, 6)), 1.0), gt, t_max_diff)[0]
         out[name] = {k: values[k] for k in ("ate_sim3_m", "rpe_rot_deg")}
     step = float(np.mean(np.linalg.norm(np.diff(final[:, :3, 3], axis=0), axis=1)))
-    apart = np.linalg.norm(provisional[:, :3, 3] - final[:, :3, 3], axis=1) / max(step, 1e-12)
+    apart = np.linalg.norm(newest[:, :3, 3] - final[:, :3, 3], axis=1) / max(step, 1e-12)
     out["apart_steps"] = {"median": float(np.median(apart)), "p90": float(np.percentile(apart, 90))}
     out["latest_ms"] = {"median": 1e3 * float(np.median(seconds)), "max": 1e3 * float(np.max(seconds))}
     return out

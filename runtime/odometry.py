@@ -31,6 +31,16 @@ from mvoformer.runtime.backend import Backend, make_stage
 from mvoformer.runtime.stage import Final, FrameRecord, TrajectoryStage
 
 
+def provisional(stage: TrajectoryStage, chain: PoseChain) -> tuple[FrameRecord, np.ndarray] | None:
+    """The newest frame ``stage`` holds back and its pose (4, 4), as the stage now estimates it, chained on
+    ``chain`` without stepping it (as the final one will be); None where the stage holds nothing (or has no
+    ``peek``)."""
+    held = stage.peek() if hasattr(stage, "peek") else []
+    if not held:
+        return None
+    return held[-1][0], chain.after(np.stack([m for _, m in held]), [r.step_length for r, _ in held])
+
+
 @dataclass(frozen=True)
 class Pose:
     timestamp: float
@@ -135,11 +145,10 @@ class Odometry:
         one where the stage has released it, else the stage's current estimate, chained from the last final
         pose as `track` will chain the final one (which the window may still move: it comes from `track`
         later). The chain itself does not move; a stage without ``peek`` gives its newest final pose."""
-        held = self.stage.peek() if hasattr(self.stage, "peek") else []
-        if not held:
+        found = provisional(self.stage, self.chain)
+        if found is None:
             return self._last
-        matrix = self.chain.after(np.stack([m for _, m in held]), [r.step_length for r, _ in held])
-        record = held[-1][0]
+        record, matrix = found
         return Pose(record.timestamp, matrix, record.pair.motion, record)
 
     def _poses(self, final: Final) -> list[Pose]:

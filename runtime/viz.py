@@ -76,11 +76,7 @@ class RunView:
         """One final pose: matrix (4, 4) camera-to-world; k (3, 3) and size (H, W) of the preprocessed
         camera; image (1, 3, H, W) float RGB [0, 255] and flow (1, 2, H, W), where there are."""
         rr = self.rr
-        self.stream.set_time("frame", sequence=int(index))
-        self.stream.set_time("time", duration=float(timestamp))
-        self.stream.log("world/camera", rr.Transform3D(translation=matrix[:3, 3], mat3x3=matrix[:3, :3]))
-        self.stream.log("world/camera", rr.Pinhole(image_from_camera=k, resolution=[size[1], size[0]],
-                                                   image_plane_distance=0.5))
+        self._frustum("world/camera", index, timestamp, matrix, k, size)
         self.positions.append(np.asarray(matrix[:3, 3], dtype=np.float64))
         del self.positions[:-TRAIL]
         self.stream.log("world/trajectory", rr.LineStrips3D([np.stack(self.positions)], colors=[[30, 110, 220]]))
@@ -89,15 +85,23 @@ class RunView:
         if flow is not None:
             self.stream.log("flow", rr.Image(flow_image(flow)).compress(jpeg_quality=JPEG_QUALITY))
 
-    def live(self, pose, k: np.ndarray, size: tuple[int, int]) -> None:
+    def live(self, pose) -> None:
         """The newest frame's provisional `runtime.odometry.Pose` (its pose now, which the back end may
         still move) at that frame's time: an orange frustum ahead of the final ones."""
+        record = pose.record
+        self._frustum("world/live", record.index, pose.timestamp, pose.matrix, record.intrinsics.matrix(),
+                      record.image.shape[-2:], LIVE_COLOUR)
+
+    def _frustum(self, entity: str, index: int, timestamp: float, matrix: np.ndarray, k: np.ndarray,
+                 size: tuple[int, int], colour: list[int] | None = None) -> None:
+        """A camera at ``matrix`` (4, 4) camera-to-world as a frustum of k (3, 3) and size (H, W), on the
+        time lines at frame ``index``."""
         rr = self.rr
-        self.stream.set_time("frame", sequence=int(pose.record.index))
-        self.stream.set_time("time", duration=float(pose.timestamp))
-        self.stream.log("world/live", rr.Transform3D(translation=pose.matrix[:3, 3], mat3x3=pose.matrix[:3, :3]))
-        self.stream.log("world/live", rr.Pinhole(image_from_camera=k, resolution=[size[1], size[0]],
-                                                 image_plane_distance=0.5, color=LIVE_COLOUR))
+        self.stream.set_time("frame", sequence=int(index))
+        self.stream.set_time("time", duration=float(timestamp))
+        self.stream.log(entity, rr.Transform3D(translation=matrix[:3, 3], mat3x3=matrix[:3, :3]))
+        self.stream.log(entity, rr.Pinhole(image_from_camera=k, resolution=[size[1], size[0]],
+                                           image_plane_distance=0.5, color=colour))
 
     def add(self, index: int, pose) -> None:
         """A final `runtime.odometry.Pose`, with the frame, camera and flow of its record."""

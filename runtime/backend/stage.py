@@ -150,12 +150,12 @@ class BundleAdjustment:
     def peek(self) -> Final:
         """The held frames' motions as the window stands now, not released: each frame's pose from its
         keyframes (`Pending.pose`; the newest one's is its PnP pose of this frame), without the final
-        hand-out's second PnP solve, and in one batch (about 1 ms for 40 held frames on a 2-core AMD EPYC)."""
+        hand-out's second PnP solve, and in one batch (about 1 ms for 40 held frames on a 2-core AMD EPYC, AVX2, no VNNI/AMX)."""
         if not self.pending:
             return []
         poses = pending_poses(self.pending)  # (N, 4, 4)
         before = np.concatenate([self.emitted[None], poses[:-1]])
-        motions = G.matrices_to_motions(G.camera_to_ned(np.linalg.inv(before) @ poses))  # (N, 6)
+        motions = G.matrices_to_motions(G.camera_to_ned(G.rigid_inverse(before) @ poses))  # (N, 6)
         return [(p.record, m) for p, m in zip(self.pending, motions)]
 
     def describe(self) -> str:

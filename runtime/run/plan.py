@@ -164,7 +164,7 @@ class RunPlan:
         it go)."""
         pose = self.odometry.latest()
         if pose is not None:
-            view.live(pose, pose.record.intrinsics.matrix(), pose.record.image.shape[-2:])
+            view.live(pose)
 
     def _view(self, files: ExitStack) -> RunView | None:
         """The Rerun view of the run (--viz, --rrd), closed with the files."""

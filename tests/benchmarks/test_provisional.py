@@ -28,7 +28,7 @@ def test_the_replayed_provisional_poses_are_the_runtime_s_latest():
         final += vo.track(image, float(stamp))
         latest.append(vo.latest().matrix)
     final += vo.finish()
-    provisional, replayed, seconds = pv.provisional_and_final(bs.restart(records, 0))
+    provisional, replayed, seconds = pv.provisional_and_final(records)
     assert np.array_equal(provisional, np.stack(latest)) and len(seconds) == len(seq)
     assert np.array_equal(replayed, np.stack([p.matrix for p in final]))
     assert not np.array_equal(provisional, replayed)  # the window moved some poses after their frame came

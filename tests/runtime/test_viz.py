@@ -42,8 +42,8 @@ def test_a_recording_holds_every_pose(tmp_path):
         flow = rng.normal(0, 1, (1, 2, 24, 32)).astype(np.float32)
         view.pose(i, 0.1 * i, pose, K, (24, 32), image, flow if i else None)
         if i % 2:  # the provisional pose of a newer frame (`Odometry.latest`)
-            newer = SimpleNamespace(matrix=pose, timestamp=0.1 * i + 0.3, record=SimpleNamespace(index=i + 3))
-            view.live(newer, K, (24, 32))
+            record = SimpleNamespace(index=i + 3, intrinsics=SimpleNamespace(matrix=lambda: K), image=image)
+            view.live(SimpleNamespace(matrix=pose, timestamp=0.1 * i + 0.3, record=record))
     view.close()
     assert rerun_cli("rrd", "verify", str(rrd)).returncode == 0
     listing = rerun_cli("rrd", "print", str(rrd)).stdout

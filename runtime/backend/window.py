@@ -9,6 +9,9 @@ Variables: the window's keyframe poses (camera-to-world Pose3) and the landmarks
   covariance long along the measured direction: the network is trained on directions only);
 - a prior on each landmark a keyframe that has left the window saw (``priors``: its estimate then, long
   along the ray);
+- the camera's inertia: the speed of consecutive keyframe steps changes little (`speed_factor`,
+  Huber-robust). Where landmarks link the steps it is outweighed; where they do not (a new map after the
+  view moved on, the network-placed keyframes before the first map) it carries the scale across;
 - the gauge: the oldest keyframe fixed and its distance to the next kept (that distance carries the
   trajectory's scale from earlier windows; the next keyframe's direction from it stays free, so a pose the
   window got slightly wrong when it was young is still corrected); ``held=2`` fixes both instead.
@@ -16,6 +19,7 @@ Variables: the window's keyframe poses (camera-to-world Pose3) and the landmarks
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import gtsam
@@ -43,6 +47,18 @@ class WindowConfig:
     # keyframes held fixed: 1 holds the oldest and its distance to the next (the scale), so the second one
     # still turns and swings with the window; 2 holds both (replays: 2 -> 1 -0.05 alone, -0.18 with sigma 0.5)
     held: int = 1
+    # the log speed of consecutive keyframe steps (length per frame) as a random walk, this sigma per sqrt
+    # frame, Huber-robust at `huber`; 0: none. Per frame, not per second: image folders often number their
+    # frames instead of timing them. Replays, 10 clips x 10 starts, mean log ATE against none: 0.03 -0.101
+    # (9 of 10 clips lower; KITTI 01 0.265 -> 0.126 m), 0.05 / 0.02 -0.022 / -0.104 (0.02 with a blow-up);
+    # the network's own length ratio as the expected change instead of none: worse (its relative lengths
+    # are noisier than the camera's inertia)
+    speed_sigma: float = 0.03
+    # frames: a step longer than this (the back end's `max_gap`) went through a stretch without parallax
+    # (standstill, pure rotation), where the speed says nothing of the next step's; it gets no speed factor
+    # (a test's 15-frame standstill moves at most 2.5 % of a step per frame, as without the speed factor;
+    # with no limit 6.7 %; replays: against no limit -0.001 mean log ATE, at 5 frames +0.068)
+    speed_frames: int = 8
 
 
 def held_keyframes(config: WindowConfig, window: int) -> int:
@@ -66,6 +82,33 @@ def network_prior_covariance(direction: np.ndarray, length: float, frames: int, 
     cov[:3, :3] = np.eye(3) * (np.radians(config.prior_rot_deg) ** 2 * max(frames, 1))
     cov[3:, 3:] = across * (np.eye(3) - np.outer(d, d)) + along * np.outer(d, d)
     return cov
+
+
+def _speed_error(frames: tuple[int, int]) -> Callable[[gtsam.CustomFactor, gtsam.Values, list | None], np.ndarray]:
+    """The error function of `speed_factor`: log(|t_c - t_b| / n_bc) - log(|t_b - t_a| / n_ab) over the
+    poses a, b, c, with its Jacobians in GTSAM's Pose3 tangent [rotation, translation] (a translation
+    increment v moves the position by R v; the rotation leaves it)."""
+    n1, n2 = frames
+
+    def error(factor, values, jacobians):
+        a, b, c = (values.atPose3(key) for key in factor.keys())
+        d1, d2 = b.translation() - a.translation(), c.translation() - b.translation()  # (3,) each
+        q1, q2 = max(float(d1 @ d1), 1e-18), max(float(d2 @ d2), 1e-18)
+        if jacobians is not None:
+            for i, (pose, g) in enumerate(((a, d1 / q1), (b, -d2 / q2 - d1 / q1), (c, d2 / q2))):
+                jacobians[i] = np.concatenate([np.zeros(3), g @ pose.rotation().matrix()])[None]  # (1, 6)
+        return np.array([0.5 * np.log(q2 / q1) - np.log(n2 / n1)])
+
+    return error
+
+
+def speed_factor(keys: tuple[int, int, int], frames: tuple[int, int], sigma: float, huber: float) -> gtsam.CustomFactor:
+    """Three consecutive keyframes' poses: their two steps' speeds (length per frame; ``frames``, the frames
+    each step spans) agree to ``sigma`` per sqrt frame between the steps' middles, Huber-robust. Written
+    here because GTSAM has no factor on a ratio of distances (a CustomFactor, its analytic Jacobians)."""
+    noise = gtsam.noiseModel.Isotropic.Sigma(1, sigma * np.sqrt(0.5 * (frames[0] + frames[1])))
+    robust = gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Huber.Create(huber), noise)
+    return gtsam.CustomFactor(robust, list(keys), _speed_error(frames))
 
 
 def _landmarks(keyframes: list[Keyframe], points: dict[int, np.ndarray], max_points: int) -> np.ndarray:
@@ -119,6 +162,14 @@ def adjust(keyframes: list[Keyframe], points: dict[int, np.ndarray], k: np.ndarr
         direction = measured[:3, :3].T @ measured[:3, 3]  # in the measured pose's frame
         cov = network_prior_covariance(direction, length, kf.network_frames, config)
         graph.add(gtsam.BetweenFactorPose3(a - 1, a, _pose3(measured), gtsam.noiseModel.Gaussian.Covariance(cov)))
+    if config.speed_sigma > 0:
+        for a in range(1, len(keyframes) - 1):
+            steps = [float(np.linalg.norm(keyframes[b + 1].pose[:3, 3] - keyframes[b].pose[:3, 3])) for b in (a - 1, a)]
+            if min(steps) > 1e-9:  # a step of no length has no speed to keep
+                frames = (max(keyframes[a].network_frames, 1), max(keyframes[a + 1].network_frames, 1))
+                if max(frames) > config.speed_frames:
+                    continue
+                graph.add(speed_factor((a - 1, a, a + 1), frames, config.speed_sigma, config.huber))
     params = gtsam.LevenbergMarquardtParams()
     params.setMaxIterations(config.iterations)
     optimizer = gtsam.LevenbergMarquardtOptimizer(graph, values, params)

@@ -1,13 +1,15 @@
 """The window's bundle adjustment: exact observations pull perturbed keyframes back to the truth with the
-oldest held (and its distance to the next), and without landmarks the network's motions alone place the
-keyframes."""
+oldest held (and its distance to the next), without landmarks the network's motions alone place the
+keyframes, and the speed prior carries the scale across a step no landmark links."""
 
+import gtsam
 import numpy as np
 
 from mvoformer.runtime import geometry as G
 from mvoformer.runtime.backend import geometry as V
 from mvoformer.runtime.backend.keyframes import Keyframe
-from mvoformer.runtime.backend.window import WindowConfig, adjust, network_prior_covariance
+from mvoformer.runtime.backend import window as W
+from mvoformer.runtime.backend.window import WindowConfig, adjust, network_prior_covariance, speed_factor
 
 K = np.array([[300.0, 0.0, 160.0], [0.0, 300.0, 120.0], [0.0, 0.0, 1.0]])
 
@@ -68,7 +70,8 @@ def test_without_landmarks_the_network_prior_places_the_keyframes():
     kfs = window(truth, np.zeros((0, 3)), [np.eye(4), step, step, step])
     kfs[2].pose = kfs[2].pose @ pose([0.0, 0.05, 0.0], [0.5, 0.0, 0.3])
     kfs[3].pose = kfs[2].pose @ step
-    adjust(kfs, {}, K, px=1.0, scale=2.0, config=WindowConfig(iterations=50))
+    # the speed prior off: it would hold the steps at the held first one's speed (tested below)
+    adjust(kfs, {}, K, px=1.0, scale=2.0, config=WindowConfig(iterations=50, speed_sigma=0.0))
     # at scale 2 the network's unit step is 2 long: keyframes 2 and 3 follow the measured motions
     for a in (2, 3):
         rel = np.linalg.inv(kfs[a - 1].pose) @ kfs[a].pose
@@ -113,3 +116,49 @@ def test_a_landmark_prior_holds_the_depth_a_short_baseline_leaves_loose():
     free, held = depth_error(None), depth_error(priors)
     assert free > 0.1, free  # measured 0.35: the observations alone cannot say where along the rays
     assert held < 0.03, held  # measured 0.009
+
+
+def test_the_speed_factor_is_the_log_ratio_of_the_steps_speeds_with_exact_jacobians():
+    rng = np.random.default_rng(2)
+    # 2 m over 2 frames, then 3 m over 1 frame: speeds 1 and 3 m per frame
+    poses = [gtsam.Pose3(gtsam.Rot3.Expmap(rng.normal(0, 0.3, 3)), t) for t in ([0, 0, 0], [0, 0, 2.0], [0, 3.0, 2.0])]
+    values = gtsam.Values()
+    for i, p in enumerate(poses):
+        values.insert(i, p)
+    factor = speed_factor((0, 1, 2), (2, 1), sigma=0.05, huber=1.5)
+    np.testing.assert_allclose(factor.unwhitenedError(values), [np.log(3.0)], rtol=1e-12)
+    # its error function under a unit noise model, so the linearisation is the Jacobian itself
+    unit = gtsam.CustomFactor(gtsam.noiseModel.Unit.Create(1), [0, 1, 2], W._speed_error((2, 1)))
+    jacobian = unit.linearize(values).jacobian()[0]
+    numeric = np.zeros((1, 18))
+    for i in range(3):
+        for j in range(6):
+            d = np.zeros(6)
+            d[j] = 1e-6
+            moved = [gtsam.Values(values), gtsam.Values(values)]
+            moved[0].update(i, poses[i].retract(d))
+            moved[1].update(i, poses[i].retract(-d))
+            numeric[0, 6 * i + j] = (factor.unwhitenedError(moved[0])[0] - factor.unwhitenedError(moved[1])[0]) / 2e-6
+    np.testing.assert_allclose(jacobian, numeric, atol=1e-7)
+
+
+def test_the_speed_prior_carries_the_scale_across_a_step_no_landmark_links():
+    """Four keyframes 1 m apart on a line; landmarks link the first three, and the network says the last
+    step is 1.6 m: the network's loose length prior alone leaves it there, the speed prior brings it back."""
+    rng = np.random.default_rng(3)
+    points = np.c_[rng.uniform(-4, 4, 100), rng.uniform(-2, 2, 100), rng.uniform(6, 20, 100)]
+    truth = [pose([0.0, 0.0, 0.0], [0.0, 0.0, float(a)]) for a in range(4)]
+    network = [np.eye(4)] + [np.linalg.inv(truth[a - 1]) @ truth[a] for a in range(1, 4)]
+    network[3] = pose([0.0, 0.0, 0.0], [0.0, 0.0, 1.6])
+
+    def last_step(speed_sigma: float) -> float:
+        kfs = window(truth, points, network)
+        kfs[3].ids, kfs[3].xy, kfs[3].weight = kfs[3].ids[:0], kfs[3].xy[:0], kfs[3].weight[:0]
+        kfs[3].pose = kfs[2].pose @ network[3]
+        landmarks = {i: p.copy() for i, p in enumerate(points)}
+        adjust(kfs, landmarks, K, px=1.0, scale=1.0, config=WindowConfig(iterations=30, speed_sigma=speed_sigma),
+               priors=None)
+        return float(np.linalg.norm(kfs[3].pose[:3, 3] - kfs[2].pose[:3, 3]))
+
+    assert abs(last_step(0.0) - 1.6) < 0.01, last_step(0.0)
+    assert abs(last_step(0.03) - 1.0) < 0.02, last_step(0.03)

@@ -49,10 +49,10 @@ class WindowConfig:
     held: int = 1
     # the log speed of consecutive keyframe steps (length per frame) as a random walk, this sigma per sqrt
     # frame, Huber-robust at `huber`; 0: none. Per frame, not per second: image folders often number their
-    # frames instead of timing them. Replays, 10 clips x 10 starts, mean log ATE against none: 0.03 -0.101
-    # (9 of 10 clips lower; KITTI 01 0.265 -> 0.126 m), 0.05 / 0.02 -0.022 / -0.104 (0.02 with a blow-up);
-    # the network's own length ratio as the expected change instead of none: worse (its relative lengths
-    # are noisier than the camera's inertia)
+    # frames instead of timing them. Record backend_sensitivity_speed_2026-12-22.json (10 clips x 10 starts):
+    # none against 0.03 +0.102 mean log ATE (9 of 10 clips higher; KITTI 01 0.126 -> 0.265 m); replays:
+    # 0.05 / 0.02 against none -0.022 / -0.104 (0.02 with a blow-up); the network's own length ratio as the
+    # expected change instead of none: worse (its relative lengths are noisier than the camera's inertia)
     speed_sigma: float = 0.03
     # frames: a step longer than this (the back end's `max_gap`) went through a stretch without parallax
     # (standstill, pure rotation), where the speed says nothing of the next step's; it gets no speed factor

@@ -162,14 +162,12 @@ def adjust(keyframes: list[Keyframe], points: dict[int, np.ndarray], k: np.ndarr
         direction = measured[:3, :3].T @ measured[:3, 3]  # in the measured pose's frame
         cov = network_prior_covariance(direction, length, kf.network_frames, config)
         graph.add(gtsam.BetweenFactorPose3(a - 1, a, _pose3(measured), gtsam.noiseModel.Gaussian.Covariance(cov)))
-    if config.speed_sigma > 0:
-        for a in range(1, len(keyframes) - 1):
-            steps = [float(np.linalg.norm(keyframes[b + 1].pose[:3, 3] - keyframes[b].pose[:3, 3])) for b in (a - 1, a)]
-            if min(steps) > 1e-9:  # a step of no length has no speed to keep
-                frames = (max(keyframes[a].network_frames, 1), max(keyframes[a + 1].network_frames, 1))
-                if max(frames) > config.speed_frames:
-                    continue
-                graph.add(speed_factor((a - 1, a, a + 1), frames, config.speed_sigma, config.huber))
+    for a in range(1, len(keyframes) - 1) if config.speed_sigma > 0 else ():
+        frames = (max(keyframes[a].network_frames, 1), max(keyframes[a + 1].network_frames, 1))
+        steps = [float(np.linalg.norm(keyframes[b + 1].pose[:3, 3] - keyframes[b].pose[:3, 3])) for b in (a - 1, a)]
+        # a step of no length has no speed to keep; one longer than speed_frames went through a standstill
+        if min(steps) > 1e-9 and max(frames) <= config.speed_frames:
+            graph.add(speed_factor((a - 1, a, a + 1), frames, config.speed_sigma, config.huber))
     params = gtsam.LevenbergMarquardtParams()
     params.setMaxIterations(config.iterations)
     optimizer = gtsam.LevenbergMarquardtOptimizer(graph, values, params)

@@ -43,7 +43,7 @@ class BackendConfig:
     init_parallax: float = 10.0  # px: parallax a new map needs between its first two keyframes
     min_parallax: float = 2.0  # px: below this no keyframe (standstill, pure rotation)
     min_survival: float = 0.5  # fraction of the last keyframe's tracks alive below which one is made
-    max_gap: int = 8  # frames: with some parallax, a keyframe at least this often
+    max_gap: int = 8  # frames: with some parallax, a keyframe at least this often (and the longest step a speed factor spans)
     min_angle_deg: float = 0.5  # ray angle a landmark needs to be triangulated
     max_reproj: float = 2.0  # px: triangulated landmarks must reproject this well
     outlier_px: float = 3.0  # px: a track that reprojects worse after adjustment ends
@@ -315,7 +315,12 @@ class BundleAdjustment:
             self._keep_departing(self.keyframes.pop(0))
         self._triangulate()
         if adjust_window:
-            adjust(self.keyframes, self.points, self.k, self.px, self.scale, c.adjustment, self.point_priors)
+            # a keyframe step longer than max_gap went through a stretch without parallax (standstill, pure
+            # rotation), where the speed says nothing of the next step's: no speed factor across it (a test's
+            # 15-frame standstill then moves at most 2.5 % of a step per frame, 3.3 % without the speed
+            # factors, 6.7 % with no limit; replays: against no limit -0.001 mean log ATE, at 5 frames +0.068)
+            adjust(self.keyframes, self.points, self.k, self.px, self.scale, c.adjustment, self.point_priors,
+                   speed_frames=c.max_gap)
             self.stats["adjustments"] += 1
             self._drop_outliers()
             self._update_scale()

@@ -54,11 +54,6 @@ class WindowConfig:
     # 0.05 / 0.02 against none -0.022 / -0.104 (0.02 with a blow-up); the network's own length ratio as the
     # expected change instead of none: worse (its relative lengths are noisier than the camera's inertia)
     speed_sigma: float = 0.03
-    # frames: a step longer than this (the back end's `max_gap`) went through a stretch without parallax
-    # (standstill, pure rotation), where the speed says nothing of the next step's; it gets no speed factor
-    # (a test's 15-frame standstill moves at most 2.5 % of a step per frame, as without the speed factor;
-    # with no limit 6.7 %; replays: against no limit -0.001 mean log ATE, at 5 frames +0.068)
-    speed_frames: int = 8
 
 
 def held_keyframes(config: WindowConfig, window: int) -> int:
@@ -88,7 +83,7 @@ def _speed_error(frames: tuple[int, int]) -> Callable[[gtsam.CustomFactor, gtsam
     """The error function of `speed_factor`: log(|t_c - t_b| / n_bc) - log(|t_b - t_a| / n_ab) over the
     poses a, b, c, with its Jacobians in GTSAM's Pose3 tangent [rotation, translation] (a translation
     increment v moves the position by R v; the rotation leaves it)."""
-    n1, n2 = frames
+    frames_log = float(np.log(frames[1] / frames[0]))  # once: LM calls the error about 9 times per adjustment
 
     def error(factor, values, jacobians):
         a, b, c = (values.atPose3(key) for key in factor.keys())
@@ -97,7 +92,7 @@ def _speed_error(frames: tuple[int, int]) -> Callable[[gtsam.CustomFactor, gtsam
         if jacobians is not None:
             for i, (pose, g) in enumerate(((a, d1 / q1), (b, -d2 / q2 - d1 / q1), (c, d2 / q2))):
                 jacobians[i] = np.concatenate([np.zeros(3), g @ pose.rotation().matrix()])[None]  # (1, 6)
-        return np.array([0.5 * np.log(q2 / q1) - np.log(n2 / n1)])
+        return np.array([0.5 * np.log(q2 / q1) - frames_log])
 
     return error
 
@@ -121,10 +116,11 @@ def _landmarks(keyframes: list[Keyframe], points: dict[int, np.ndarray], max_poi
 
 
 def adjust(keyframes: list[Keyframe], points: dict[int, np.ndarray], k: np.ndarray, px: float, scale: float,
-           config: WindowConfig = WindowConfig(), priors: dict | None = None) -> dict:
+           config: WindowConfig = WindowConfig(), priors: dict | None = None, speed_frames: int | None = None) -> dict:
     """Optimise the window in place: the keyframes' poses and the landmarks they share. ``px``: pixels per
     pixel at 320 px width; ``scale``: trajectory units per network unit; ``priors``: landmark id -> (position
-    (3,), covariance (3, 3)) for the landmarks that have one. Returns what it did."""
+    (3,), covariance (3, 3)) for the landmarks that have one; ``speed_frames``: no speed factor across a
+    step longer than this (None: no limit). Returns what it did."""
     cal = gtsam.Cal3_S2(k[0, 0], k[1, 1], 0.0, k[0, 2], k[1, 2])
     graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
     huber = gtsam.noiseModel.mEstimator.Huber.Create(config.huber)
@@ -166,7 +162,7 @@ def adjust(keyframes: list[Keyframe], points: dict[int, np.ndarray], k: np.ndarr
         frames = (max(keyframes[a].network_frames, 1), max(keyframes[a + 1].network_frames, 1))
         steps = [float(np.linalg.norm(keyframes[b + 1].pose[:3, 3] - keyframes[b].pose[:3, 3])) for b in (a - 1, a)]
         # a step of no length has no speed to keep; one longer than speed_frames went through a standstill
-        if min(steps) > 1e-9 and max(frames) <= config.speed_frames:
+        if min(steps) > 1e-9 and (speed_frames is None or max(frames) <= speed_frames):
             graph.add(speed_factor((a - 1, a, a + 1), frames, config.speed_sigma, config.huber))
     params = gtsam.LevenbergMarquardtParams()
     params.setMaxIterations(config.iterations)

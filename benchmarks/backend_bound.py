@@ -36,7 +36,7 @@ from mvoformer.runtime.trajectory import Trajectory
 from benchmarks import backend_sensitivity as bs
 from benchmarks._accuracy_methods import MethodRun, run_baseline, score
 from benchmarks._common import provenance
-from benchmarks.accuracy import AccuracyOptions, load_model
+from benchmarks.accuracy import AccuracyOptions
 
 POINT_KEY = 1 << 32
 
@@ -151,10 +151,8 @@ def line(name: str, m: dict) -> str:
 
 
 def run(opts: AccuracyOptions, clips: list[Path] = ()) -> dict:
-    spec = load_model(opts.model)
     results = {}
-    for seq in bs.sequences(opts, list(clips)):
-        records = bs.record_sequence(seq, spec, opts.threads)
+    for seq, records, spec in bs.recorded(opts, clips):
         m = measure(records, seq.ground_truth, seq.timestamps, opts.t_max_diff)
         m["target_m"] = bs.reference_ate(run_baseline(seq, spec.input_size).motions, seq.timestamps,
                                          seq.ground_truth, 0, opts.t_max_diff)

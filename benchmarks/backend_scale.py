@@ -30,7 +30,7 @@ from mvoformer.runtime.trajectory import Trajectory
 from benchmarks import backend_sensitivity as bs
 from benchmarks._accuracy_methods import MethodRun, run_baseline, score
 from benchmarks._common import provenance
-from benchmarks.accuracy import AccuracyOptions, load_model
+from benchmarks.accuracy import AccuracyOptions
 from benchmarks.backend_bound import ground_truth_per_frame
 
 OFFSETS = tuple(range(0, 20, 2))  # the starts of the sensitivity records (backend_sensitivity_*_2026-12-22)
@@ -135,10 +135,8 @@ def line(name: str, s: dict) -> str:
 
 
 def run(opts: AccuracyOptions, clips: list[Path] = ()) -> dict:
-    spec = load_model(opts.model)
     results = {}
-    for seq in bs.sequences(opts, list(clips)):
-        records = bs.record_sequence(seq, spec, opts.threads)
+    for seq, records, spec in bs.recorded(opts, clips):
         baseline = run_baseline(seq, spec.input_size).motions
         starts = {}
         for offset in (o for o in OFFSETS if o < len(records) - 2):

@@ -30,7 +30,7 @@ import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, List, Optional
+from typing import Callable, Iterator, List, Optional
 
 import numpy as np
 import typer
@@ -316,13 +316,20 @@ def sequences(opts: AccuracyOptions, clips: list[Path]) -> list[EvalSequence]:
     return out
 
 
+def recorded(opts: AccuracyOptions, clips: list[Path]) -> Iterator[tuple[EvalSequence, list[FrameRecord], ModelSpec]]:
+    """Each of `sequences`, the records one pipeline run over it gave the back end, and the model that ran
+    (its input size for the classical baseline the replay tools compare with); the model loads at the first."""
+    spec = load_model(opts.model)
+    for seq in sequences(opts, list(clips)):
+        yield seq, record_sequence(seq, spec, opts.threads), spec
+
+
 def run(specs: list[str], offsets: list[int], opts: AccuracyOptions, clips: list[Path] = (),
         with_reference: bool = True) -> dict:
     configs = [(s, parse_config(s)) for s in specs]  # every spec checked before any work
-    spec = load_model(opts.model)
     records, reference = {}, {}
-    for seq in sequences(opts, list(clips)):
-        records[seq.name] = (record_sequence(seq, spec, opts.threads), seq.ground_truth)
+    for seq, recs, spec in recorded(opts, clips):
+        records[seq.name] = (recs, seq.ground_truth)
         if with_reference:
             motions = run_baseline(seq, spec.input_size).motions
             for offset in offsets:

@@ -32,7 +32,7 @@ from mvoformer.runtime.trajectory import Trajectory
 from benchmarks import backend_sensitivity as bs
 from benchmarks._accuracy_methods import MethodRun, score
 from benchmarks._common import provenance
-from benchmarks.accuracy import AccuracyOptions, load_model
+from benchmarks.accuracy import AccuracyOptions
 
 
 def provisional_and_final(records: list[FrameRecord]) -> tuple[np.ndarray, np.ndarray, list[float]]:
@@ -76,10 +76,9 @@ def line(name: str, m: dict) -> str:
 
 
 def run(opts: AccuracyOptions, clips: list[Path] = ()) -> dict:
-    spec = load_model(opts.model)
     results = {}
-    for seq in bs.sequences(opts, list(clips)):
-        results[seq.name] = measure(bs.record_sequence(seq, spec, opts.threads), seq.ground_truth, opts.t_max_diff)
+    for seq, records, _ in bs.recorded(opts, clips):
+        results[seq.name] = measure(records, seq.ground_truth, opts.t_max_diff)
         typer.echo(line(seq.name, results[seq.name]))
     return {**provenance(), "benchmark": "provisional", "clips": results}
 

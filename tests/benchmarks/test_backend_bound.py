@@ -9,13 +9,11 @@ import pytest
 from mvoformer.runtime import geometry as G
 from mvoformer.runtime.backend import geometry as V
 from mvoformer.runtime.backend.stage import BackendConfig
-from mvoformer.runtime.model_dir import load_model_dir
 from mvoformer.runtime.trajectory import Trajectory
 
 from benchmarks import backend_bound as bb
 from benchmarks import backend_sensitivity as bs
 from benchmarks._accuracy_methods import score
-from benchmarks._accuracy_sequences import render_synthetic
 
 K = np.array([[300.0, 0.0, 160.0], [0.0, 300.0, 120.0], [0.0, 0.0, 1.0]])
 
@@ -67,12 +65,6 @@ def test_ground_truth_per_frame_needs_every_frame():
     got = bb.ground_truth_per_frame(gt, np.array([0.0, 0.2, 0.401]), 0.01)
     assert np.array_equal(got, np.asarray(gt.poses)[[0, 2, 4]])
     assert bb.ground_truth_per_frame(gt, np.array([0.0, 0.25]), 0.01) is None
-
-
-@pytest.fixture(scope="module")
-def recorded():
-    seq = render_synthetic(0, 14, (240, 320))
-    return seq, bs.record_sequence(seq, load_model_dir(None), threads=2)
 
 
 def test_the_logged_back_end_is_the_default_one(recorded):

@@ -7,12 +7,10 @@ import numpy as np
 import pytest
 
 from mvoformer.runtime.backend.stage import BackendConfig
-from mvoformer.runtime.model_dir import load_model_dir
 
 from benchmarks import backend_scale as bsc
 from benchmarks import backend_sensitivity as bs
 from benchmarks._accuracy_methods import score
-from benchmarks._accuracy_sequences import render_synthetic
 
 
 def test_true_lengths_set_only_the_chosen_steps_and_keep_their_direction():
@@ -32,12 +30,6 @@ def test_drift_is_the_growth_of_the_step_ratio_over_the_run():
     assert bsc.drift_percent(steps, truth) == pytest.approx(10.0, rel=1e-9)
     assert bsc.drift_percent(truth, truth) == pytest.approx(0.0, abs=1e-9)
     assert bsc.drift_percent(steps[:2], truth[:2]) is None
-
-
-@pytest.fixture(scope="module")
-def recorded():
-    seq = render_synthetic(0, 24, (240, 320))
-    return seq, bs.record_sequence(seq, load_model_dir(None), threads=2)
 
 
 def test_every_step_true_is_the_evaluators_gt_scale_ate(recorded):

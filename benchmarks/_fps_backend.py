@@ -9,6 +9,8 @@ not grow with the stream is shown by the mean of the stream's first and last thi
 onnxruntime and GTSAM only.
 
     python -m benchmarks._fps_backend          # the sample clip, forwards and backwards (240 frames), 4 rounds
+    python -m benchmarks._fps_backend --stream DIR --intrinsics fx,fy,cx,cy --view 2   # a VGA clip, the
+                                               # back end's tracks on its own pixels (--track-view 2)
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mvoformer.runtime.backend import make_stage
 from mvoformer.runtime.frames import FrameSource
 from mvoformer.runtime.odometry import Odometry
 
@@ -30,18 +33,22 @@ TARGET_MS = 25.0  # issue 10: the back end adds at most 25 ms per frame at 240x3
 TARGET_FPS = 20.0  # ... and the default model stays at 20 FPS or more end to end
 
 
-def sample_stream(passes: int = 3) -> tuple[list[np.ndarray], tuple[float, ...]]:
-    """The bundled sample clip forwards, backwards, forwards, ... (``passes`` x 80 frames) and its intrinsics."""
-    frames = [f.image for f in FrameSource(str(SAMPLE / "clip.mp4"))]
+def sample_stream(passes: int = 3, source: Path | None = None, intrinsics: tuple[float, ...] | None = None
+                  ) -> tuple[list[np.ndarray], tuple[float, ...]]:
+    """A clip forwards, backwards, forwards, ... (``passes`` times) and its intrinsics: the bundled sample
+    (80 frames) and its own, or ``source`` (a video or image folder) with ``intrinsics``."""
+    frames = [f.image for f in FrameSource(str(source or SAMPLE / "clip.mp4"))]
     stream = []
     for i in range(passes):
         stream += frames if i % 2 == 0 else frames[::-1]
-    intrinsics = tuple(float(v) for v in (SAMPLE / "intrinsics.txt").read_text().split())
+    if intrinsics is None:
+        intrinsics = tuple(float(v) for v in (SAMPLE / "intrinsics.txt").read_text().split())
     return stream, intrinsics
 
 
-def one_round(frames: list[np.ndarray], intrinsics: tuple[float, ...], backend: str, threads: int) -> dict:
-    vo = Odometry(intrinsics=intrinsics, backend=backend, threads=threads)
+def one_round(frames: list[np.ndarray], intrinsics: tuple[float, ...], backend: str, threads: int,
+              view: float = 1.0) -> dict:
+    vo = Odometry(intrinsics=intrinsics, backend=make_stage(backend, view=view), threads=threads)
     per_frame = []
     backend_before = 0.0
     per_frame_backend = []
@@ -62,26 +69,31 @@ def one_round(frames: list[np.ndarray], intrinsics: tuple[float, ...], backend: 
             "backend_first_third_ms": float(ms_backend[:third].mean()),
             "backend_last_third_ms": float(ms_backend[-third:].mean()), "flush_ms": 1e3 * flush,
             "stages_ms_per_call": vo.times.ms_per_call(),
+            "view_size": None if vo.view is None else list(vo.view.crop.dst_size),  # (h, w) the tracks ran on
             "stats": dict(getattr(vo.stage, "stats", {}) or {})}
 
 
-def measure(rounds: int = 4, passes: int = 3, threads: int = 2) -> dict:
+def measure(rounds: int = 4, passes: int = 3, threads: int = 2, source: Path | None = None,
+            intrinsics: tuple[float, ...] | None = None, view: float = 1.0) -> dict:
     """ABBA rounds of both back ends over one stream -> medians over rounds, per side, and per round the
-    back end's added ms per frame and ratio against the ``none`` run beside it (its own load)."""
-    frames, intrinsics = sample_stream(passes)
+    back end's added ms per frame and ratio against the ``none`` run beside it (its own load). ``view``:
+    the ``ba`` side's tracking view (`BackendConfig.view`)."""
+    frames, intrinsics = sample_stream(passes, source, intrinsics)
     sides: dict[str, list[dict]] = {"none": [], "ba": []}
     order = []
     for r in range(rounds):
         for backend in (("none", "ba") if r % 2 == 0 else ("ba", "none")):
-            sides[backend].append(one_round(frames, intrinsics, backend, threads))
+            sides[backend].append(one_round(frames, intrinsics, backend, threads, view))
             order.append(backend)
     median = {b: {k: float(np.median([x[k] for x in runs])) for k in runs[0] if isinstance(runs[0][k], float)}
               for b, runs in sides.items()}
     ba, none = median["ba"], median["none"]
     added = [b["ms_per_frame"] - n["ms_per_frame"] for b, n in zip(sides["ba"], sides["none"])]
     fps = [1e3 / b["ms_per_frame"] for b in sides["ba"]]
-    return {"stream": f"benchmarks/sample/clip.mp4 x {passes} (forwards and backwards), {len(frames)} frames, "
-                      "320x240 -> the default model's 240x320", "rounds": rounds, "order": order,
+    h, w = frames[0].shape[:2]
+    return {"stream": f"{source or 'benchmarks/sample/clip.mp4'} x {passes} (forwards and backwards), "
+                      f"{len(frames)} frames, {w}x{h} -> the default model's 240x320", "view": view,
+            "rounds": rounds, "order": order,
             "threads": threads, "median": median, "runs": sides,
             "added_ms_per_frame": ba["ms_per_frame"] - none["ms_per_frame"],
             "per_round": {"added_ms_per_frame": added,
@@ -99,10 +111,14 @@ def verdict(added: list[float], fps: list[float]) -> str:
     return "met" if all(ok) else "not met" if not any(ok) else "inconclusive"
 
 
+def view_note(result: dict) -> str:
+    return f" --track-view {result['view']:g}" if result.get("view", 1.0) > 1.0 else ""
+
+
 def markdown(result: dict) -> str:
     ba, none = result["median"]["ba"], result["median"]["none"]
     rows = [
-        "| default model, 240x320 | --backend none | --backend ba |",
+        f"| default model, 240x320 | --backend none | --backend ba{view_note(result)} |",
         "|---|---:|---:|",
         f"| end to end, ms per frame (mean of the stream) | {none['ms_per_frame']:.1f} | {ba['ms_per_frame']:.1f} |",
         f"| frames/s | {result['fps_without']:.1f} | {result['fps_with_backend']:.1f} |",
@@ -124,11 +140,17 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=4)
     parser.add_argument("--passes", type=int, default=3)
     parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--stream", type=Path, help="a video or image folder (default: the bundled sample)")
+    parser.add_argument("--intrinsics", help="fx,fy,cx,cy of --stream")
+    parser.add_argument("--view", type=float, default=1.0, help="the ba side's --track-view")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
+    if (args.stream is None) != (args.intrinsics is None):
+        parser.error("--stream and --intrinsics go together")
+    intrinsics = tuple(float(v) for v in args.intrinsics.split(",")) if args.intrinsics else None
     record = provenance()  # date, machine and CPU flags, commit, versions, as every record
     load = {"start": os.getloadavg()}
-    record.update(measure(args.rounds, args.passes, args.threads))
+    record.update(measure(args.rounds, args.passes, args.threads, args.stream, intrinsics, args.view))
     load["end"] = os.getloadavg()
     record["machine"]["load_average"] = load
     print(markdown(record))

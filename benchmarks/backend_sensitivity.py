@@ -55,10 +55,11 @@ RESULTS = ROOT / "benchmarks" / "results"
 
 class RecordingStage(PassThrough):
     """The official chaining (``--backend none``) that also keeps every record it is given: what a back end
-    would have received."""
+    would have received (with the finer tracking view a back end of ``view_scale`` asks for)."""
 
-    def __init__(self):
+    def __init__(self, view_scale: float = 1.0):
         self.records: list[FrameRecord] = []
+        self.view_scale = view_scale
 
     def push(self, record: FrameRecord):
         self.records.append(record)
@@ -98,10 +99,10 @@ def parse_config(spec: str) -> BackendConfig:
     return config
 
 
-def record_sequence(seq: EvalSequence, spec: ModelSpec, threads: int) -> list[FrameRecord]:
+def record_sequence(seq: EvalSequence, spec: ModelSpec, threads: int, view: float = 1.0) -> list[FrameRecord]:
     """The pipeline once over ``seq`` (the accuracy benchmark's network method, ``--scale network``): the
-    records a back end receives."""
-    stage = RecordingStage()
+    records a back end of tracking view ``view`` (`BackendConfig.view`) receives."""
+    stage = RecordingStage(view)
     run_network(seq, spec, "auto", threads, stage)
     return stage.records
 
@@ -316,19 +317,31 @@ def sequences(opts: AccuracyOptions, clips: list[Path]) -> list[EvalSequence]:
     return out
 
 
-def recorded(opts: AccuracyOptions, clips: list[Path]) -> Iterator[tuple[EvalSequence, list[FrameRecord], ModelSpec]]:
-    """Each of `sequences`, the records one pipeline run over it gave the back end, and the model that ran
-    (its input size for the classical baseline the replay tools compare with); the model loads at the first."""
+def recorded(opts: AccuracyOptions, clips: list[Path], view: float = 1.0
+             ) -> Iterator[tuple[EvalSequence, list[FrameRecord], ModelSpec]]:
+    """Each of `sequences`, the records one pipeline run over it gave a back end of tracking view ``view``,
+    and the model that ran (its input size for the classical baseline the replay tools compare with); the
+    model loads at the first."""
     spec = load_model(opts.model)
     for seq in sequences(opts, list(clips)):
-        yield seq, record_sequence(seq, spec, opts.threads), spec
+        yield seq, record_sequence(seq, spec, opts.threads, view), spec
+
+
+def recording_view(configs: list[BackendConfig]) -> float:
+    """The one tracking view the records of a run must carry for all of ``configs`` (those at 1 ignore it);
+    ValueError where two of them ask for different finer views."""
+    finer = sorted({c.view for c in configs if c.view > 1.0})
+    if len(finer) > 1:
+        raise ValueError(f"view: one finer tracking view per run (the records carry one), got {finer}")
+    return finer[0] if finer else 1.0
 
 
 def run(specs: list[str], offsets: list[int], opts: AccuracyOptions, clips: list[Path] = (),
         with_reference: bool = True) -> dict:
     configs = [(s, parse_config(s)) for s in specs]  # every spec checked before any work
+    view = recording_view([c for _, c in configs])
     records, reference = {}, {}
-    for seq, recs, spec in recorded(opts, clips):
+    for seq, recs, spec in recorded(opts, clips, view):
         records[seq.name] = (recs, seq.ground_truth)
         if with_reference:
             motions = run_baseline(seq, spec.input_size).motions

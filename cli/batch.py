@@ -59,6 +59,8 @@ def batch(
     resize: ResizePolicy = typer.Option(ResizePolicy.COVER, "--resize", help="cover or official (as mvo-run)."),
     backend: Backend = typer.Option(Backend.BA, "--backend", help="ba: bundle adjustment; none: the network's "
                                     "motions chained (as mvo-run)."),
+    track_view: float = typer.Option(1.0, "--track-view", help="With --backend ba: the back end's tracks on "
+                                     "the source's pixels, up to this many times the network's input (as mvo-run)."),
     engine: Engine = typer.Option(Engine.RAY, "--engine", help="ray: one task per sequence; local: one after the "
                                   "other in this process (no Ray needed)."),
     address: Optional[str] = typer.Option(None, "--address", help="Ray cluster: auto, or ray://host:port "
@@ -74,7 +76,8 @@ def batch(
 
     run = RunOptions(input="", intrinsics=intrinsics, model=model, dataset=dataset, distortion=distortion,
                      stride=stride, start=start, max_frames=max_frames, fps=fps, fmt=fmt, device=device,
-                     threads=threads, scale=scale, t_max_diff=t_max_diff, resize=resize, backend=backend)
+                     threads=threads, scale=scale, t_max_diff=t_max_diff, resize=resize, backend=backend,
+                     track_view=track_view)
     options = BatchOptions(inputs=tuple(inputs), out=out, run=run, engine=engine, address=address, workers=workers)
     with warnings_to_stderr():
         result = run_batch(options)

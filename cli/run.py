@@ -78,6 +78,11 @@ def run(
     backend: Backend = typer.Option(Backend.BA, "--backend", help="ba: bundle adjustment over flow tracks (one "
                                     "consistent scale, poses final a few keyframes later); none: the network's "
                                     "motions chained as they are (the official path)."),
+    track_view: float = typer.Option(1.0, "--track-view", help="With --backend ba: track points on the "
+                                     "source's own pixels, up to this many times the network's input (2: "
+                                     "480x640 from a VGA or larger source; 1: on the network's 240x320). "
+                                     "Sharper tracks, more back-end time per frame (README: 'Tracks at the "
+                                     "source's resolution')."),
     json_out: Optional[Path] = typer.Option(None, "--json", help="The run as JSON: input, model, options, frames, "
                                             "per-stage ms, FPS, the evaluation with ground truth."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress line and no summary (warnings and errors "
@@ -97,7 +102,8 @@ def run(
                          distortion=distortion,
                          stride=stride, start=start, max_frames=max_frames, fps=fps, output=output, fmt=fmt,
                          motions=motions, plot=plot, device=device, threads=threads, gt=gt, scale=scale,
-                         t_max_diff=t_max_diff, resize=resize, backend=backend, json=json_out, quiet=quiet,
+                         t_max_diff=t_max_diff, resize=resize, backend=backend, track_view=track_view,
+                         json=json_out, quiet=quiet,
                          viz=viz, rrd=rrd, video_out=video_out)
     with warnings_to_stderr() as warnings:
         result = plan(options).execute(warnings)

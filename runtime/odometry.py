@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from mvoformer.runtime.camera import Intrinsics
+from mvoformer.runtime.dis_flow import grey_u8
 from mvoformer.runtime.limits import check_threads
 from mvoformer.runtime.model_dir import ModelSpec, load_model_dir
 from mvoformer.runtime.motion import MotionSource, StageTimes
@@ -28,7 +29,7 @@ from mvoformer.runtime.pose_chain import PoseChain, ScaleMode
 from mvoformer.runtime.preprocess import Preprocessor, ResizePolicy
 from mvoformer.runtime.providers import Device
 from mvoformer.runtime.backend import Backend, make_stage
-from mvoformer.runtime.stage import Final, FrameRecord, TrajectoryStage
+from mvoformer.runtime.stage import Final, FrameRecord, TrackingView, TrajectoryStage, view_size
 
 
 def provisional(stage: TrajectoryStage, chain: PoseChain) -> tuple[FrameRecord, np.ndarray] | None:
@@ -100,6 +101,7 @@ class Odometry:
         """Start a new sequence: the next frame gets the identity pose (and may have another size)."""
         self._prev: object | None = None
         self.preprocess: Preprocessor | None = None
+        self.view: Preprocessor | None = None  # the stage's finer view of the frames, where it asks for one
         self.chain.reset()
         self.stage.reset()
         self.frames = 0
@@ -115,6 +117,10 @@ class Odometry:
         if self.preprocess is None:
             self.preprocess = Preprocessor(frame.shape[:2], self.motion.input_size, self.intrinsics,
                                            self.distortion, self.resize)
+            # a stage that tracks points on a finer view of the same crop (`TrackingView`) gets one
+            size = view_size(self.motion.input_size, getattr(self.stage, "view_scale", 1.0), self.preprocess.crop.scale)
+            self.view = None if size is None else Preprocessor(frame.shape[:2], size, self.intrinsics,
+                                                               self.distortion, self.resize)
         return self.preprocess
 
     def track(self, frame: np.ndarray, timestamp: float | None = None, step_length: float | None = None) -> list[Pose]:
@@ -128,9 +134,12 @@ class Odometry:
         k = self.preprocess.intrinsics  # of the preprocessed frames
         pair = None if prev is None else self.motion.pair(prev, cur, self.preprocess.layer, k)
         ts = float(self.frames if timestamp is None else timestamp)
-        record = FrameRecord(self.frames, ts, image, k, pair, step_length, self.preprocess.pixel_intrinsics)
-        self.frames += 1
-        with self.times.timed("backend"):
+        with self.times.timed("backend"):  # the view is the back end's cost: only it reads it
+            view = None if self.view is None else TrackingView(grey_u8(self.view(frame, self.bgr)),
+                                                               self.view.pixel_intrinsics)
+            record = FrameRecord(self.frames, ts, image, k, pair, step_length, self.preprocess.pixel_intrinsics,
+                                 view)
+            self.frames += 1
             final = self.stage.push(record)
         return self._poses(final)
 

@@ -7,6 +7,9 @@ now and several later; ``flush`` releases the rest at the end of a stream (or on
 shows them as they stand now without releasing them (the newest pose at no latency, for control loops and
 live views). `PassThrough` makes every frame final at once with the source's own motion: the runtime's
 behaviour without a back end.
+
+A stage that tracks points may ask for the frames finer than the network's input: its ``view_scale``
+(optional; 1 without) is how much finer, and each record then carries that `TrackingView` of the same crop.
 """
 
 from __future__ import annotations
@@ -21,6 +24,25 @@ from mvoformer.runtime.motion import PairMotion
 
 
 @dataclass(frozen=True, eq=False)
+class TrackingView:
+    """The frame as a stage that tracks points sees it (`view_size`): the network's crop of the source at
+    a finer resolution, grey."""
+
+    grey: np.ndarray  # (h, w) uint8
+    intrinsics: Intrinsics  # OpenCV's pixel-centre convention, for these pixels
+
+
+def view_size(network: tuple[int, int], scale: float, network_scale: float) -> tuple[int, int] | None:
+    """(h, w) of a tracking view of the network's crop at up to ``scale`` times its (h, w) ``network`` size,
+    never finer than the source's own pixels (``network_scale``: the factor the network's input resizes the
+    source frames by); None where that is no finer than the network's input (a source no larger than it)."""
+    factor = min(float(scale), 1.0 / network_scale)
+    if factor <= 1.0 + 1e-6:
+        return None
+    return int(round(network[0] * factor)), int(round(network[1] * factor))
+
+
+@dataclass(frozen=True, eq=False)
 class FrameRecord:
     index: int  # 0-based position in the sequence (frames tracked so far)
     timestamp: float  # seconds
@@ -31,6 +53,8 @@ class FrameRecord:
     # the same camera in OpenCV's pixel-centre convention, for geometry on the image's pixels (the back end);
     # None: as ``intrinsics``
     pixel_intrinsics: Intrinsics | None = None
+    # the frame at the stage's tracking resolution, where it asks for one finer than ``image`` (`view_size`)
+    view: TrackingView | None = None
 
 
 Final = list[tuple[FrameRecord, np.ndarray | None]]  # (record, final motion (6,) NED; None for a first frame)

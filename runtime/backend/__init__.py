@@ -8,8 +8,10 @@ in one warning and runs as ``none``.
 from __future__ import annotations
 
 import logging
+import math
 from enum import Enum
 
+from mvoformer.runtime.errors import InputError
 from mvoformer.runtime.stage import PassThrough, TrajectoryStage
 
 log = logging.getLogger("mvoformer")
@@ -29,8 +31,20 @@ def gtsam_missing() -> str | None:
     return None
 
 
-def make_stage(backend: Backend | str, config=None) -> TrajectoryStage:
-    """The trajectory stage for ``backend``; ``config``: a `stage.BackendConfig` for ``ba``."""
+MAX_VIEW = 4.0  # the finest tracking view `--track-view` takes (times the network's input)
+
+
+def check_view(view: float, backend: Backend | str, option: str = "--track-view") -> None:
+    """A tracking view a run can use: finite, 1 to MAX_VIEW, and a back end that tracks points."""
+    if not (math.isfinite(view) and 1.0 <= view <= MAX_VIEW):
+        raise InputError(f"{option} must be a factor from 1 to {MAX_VIEW:g} (1: the network's input), got {view:g}")
+    if view > 1.0 and Backend(backend) is Backend.NONE:
+        raise InputError(f"{option} sets where the back end tracks points: it needs --backend ba")
+
+
+def make_stage(backend: Backend | str, config=None, view: float = 1.0) -> TrajectoryStage:
+    """The trajectory stage for ``backend``; ``config``: a `stage.BackendConfig` for ``ba`` (else the
+    default one, its tracks on a view ``view`` times finer than the network's input: `BackendConfig.view`)."""
     backend = Backend(backend)
     if backend is Backend.NONE:
         return PassThrough()
@@ -41,4 +55,4 @@ def make_stage(backend: Backend | str, config=None) -> TrajectoryStage:
         return PassThrough()
     from mvoformer.runtime.backend.stage import BackendConfig, BundleAdjustment
 
-    return BundleAdjustment(config if config is not None else BackendConfig())
+    return BundleAdjustment(config if config is not None else BackendConfig(view=view))

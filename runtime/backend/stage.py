@@ -60,6 +60,12 @@ class BackendConfig:
     # window, its sigma along the ray this many times the depth's uncertainty from the rays' angle; 0: none
     # (replays, 10 clips x 10 starts: x1 / x3 / x10 -0.042 / -0.050 / -0.044 mean log ATE, a broad optimum)
     landmark_prior: float = 3.0
+    # the tracks' image: the network's crop at up to this many times its input size, never finer than the
+    # source's own pixels (`stage.view_size`; the pipeline's flow, read at the finer pixels, is LK's first
+    # guess); 1: the network's input itself. At 2 (record backend_sensitivity_view_2026-12-25.json, 13 clips
+    # x 10 starts): mean log ATE -0.035, TartanAir 0.475 -> 0.288 m, KITTI 05 1.310 -> 0.871, KITTI 01
+    # 0.126 -> 0.209 (blow-ups), TUM +7 %; the stage 14-49 % dearer: opt-in (mvo-run --track-view)
+    view: float = 1.0
     tracks: TrackConfig = field(default_factory=TrackConfig)
     adjustment: WindowConfig = field(default_factory=WindowConfig)
 
@@ -96,6 +102,12 @@ class BundleAdjustment:
         self.config = config
         self.reset()
 
+    @property
+    def view_scale(self) -> float:
+        """How much finer than the network's input the odometry should hand this stage its frames
+        (`FrameRecord.view`); 1: no view."""
+        return self.config.view
+
     def reset(self) -> None:
         self.tracks: Tracks | None = None
         self.keyframes: list[Keyframe] = []
@@ -114,7 +126,7 @@ class BundleAdjustment:
 
     # ------------------------------------------------------------------ the stage protocol
     def push(self, record: FrameRecord) -> Final:
-        grey = grey_u8(record.image)
+        grey = self._grey(record)
         if record.pair is None:  # a sequence's first frame: the origin, final at once
             self._start(record, grey)
             return [(record, None)]
@@ -162,7 +174,8 @@ class BundleAdjustment:
         c = self.config
         later = c.window - held_keyframes(c.adjustment, c.window)
         return (f"ba: sliding-window bundle adjustment over flow tracks (GTSAM), {c.window} keyframes; a pose is "
-                f"final {later} keyframes after its own, at most {c.max_latency} frames later")
+                f"final {later} keyframes after its own, at most {c.max_latency} frames later"
+                + (f"; tracks on the source's pixels, up to {c.view:g}x the network's input" if c.view > 1 else ""))
 
     def summary(self) -> str | None:
         s = self.stats
@@ -173,9 +186,19 @@ class BundleAdjustment:
                 f"final by the latency limit{latency}")
 
     # ------------------------------------------------------------------ tracking
+    def _grey(self, record: FrameRecord) -> np.ndarray:
+        """The image the tracks run on: the record's finer view where this stage asks for one, else the
+        network's input."""
+        if self.config.view > 1.0 and record.view is not None:
+            return record.view.grey
+        return grey_u8(record.image)
+
     def _start(self, record: FrameRecord, grey: np.ndarray) -> None:
         self.reset()
-        self.k = (record.pixel_intrinsics or record.intrinsics).matrix()  # the tracks' pixels are OpenCV's
+        if self.config.view > 1.0 and record.view is not None:
+            self.k = record.view.intrinsics.matrix()
+        else:  # the tracks' pixels are OpenCV's
+            self.k = (record.pixel_intrinsics or record.intrinsics).matrix()
         self.px = grey.shape[1] / REFERENCE_WIDTH
         self.tracks = Tracks(grey.shape, self.config.tracks)
         self.tracks.spawn(grey)

@@ -53,6 +53,17 @@ def sample(field: np.ndarray, xy: np.ndarray) -> np.ndarray:
     return cv2.remap(field, m[..., 0], m[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).reshape(-1, field.shape[2])
 
 
+def sample_flow(flow: np.ndarray, xy: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """A (1, 2, h, w) flow at (N, 2) pixels of (H, W) frames -> (N, 2) displacements in those frames' pixels:
+    a flow computed on a coarser frame (the network's input, where the tracks run on a finer view of the
+    same crop) is read where its pixel centres lie (as cv2.resize aligns them) and its vectors scaled."""
+    h, w = flow.shape[-2:]
+    if (h, w) == tuple(size):
+        return sample(flow_hw2(flow), xy)
+    factor = np.array([size[1] / w, size[0] / h])
+    return sample(flow_hw2(flow), (xy + 0.5) / factor - 0.5) * factor
+
+
 def sample_map(values: np.ndarray, xy: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     """A coarse (1, 1, h, w) map (the pose network's uncertainty) at (N, 2) pixels of the (H, W) frames
     -> (N,) float64, pixel centres aligned."""
@@ -95,10 +106,11 @@ class Tracks:
 
     def advance(self, flow: np.ndarray, grey_prev: np.ndarray, grey: np.ndarray, flow_back: np.ndarray | None = None,
                 uncertainty: np.ndarray | None = None) -> None:
-        """Move the tracks into the new frame. flow, flow_back: (1, 2, H, W) t-1 -> t and t -> t-1;
-        grey_prev, grey: (H, W) uint8; uncertainty: (1, 1, h, w) on the pose network's coarser grid."""
+        """Move the tracks into the new frame. flow, flow_back: (1, 2, h, w) t-1 -> t and t -> t-1, on these
+        frames or a coarser view of them (`sample_flow`); grey_prev, grey: (H, W) uint8; uncertainty:
+        (1, 1, h, w) on the pose network's coarser grid."""
         c = self.config
-        guess = self.xy + sample(flow_hw2(flow), self.xy)
+        guess = self.xy + sample_flow(flow, self.xy, (self.height, self.width))
         keep = np.all(np.isfinite(guess), axis=1)
         guess = np.where(keep[:, None], guess, self.xy)
         new = guess
@@ -116,7 +128,7 @@ class Tracks:
                 new = self._align_templates(grey, new, keep)
         keep &= self._inside(new)
         if flow_back is not None:
-            returned = new + sample(flow_hw2(flow_back), new)
+            returned = new + sample_flow(flow_back, new, (self.height, self.width))
             keep &= np.linalg.norm(returned - self.xy, axis=1) <= 2 * c.fb_threshold * self.px
         if uncertainty is not None:
             keep &= sample_map(uncertainty, new, (self.height, self.width)) <= c.max_uncertainty

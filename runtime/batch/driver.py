@@ -15,6 +15,7 @@ from dataclasses import dataclass, replace
 from datetime import datetime, timezone
 from pathlib import Path
 
+from mvoformer.runtime.backend import check_view
 from mvoformer.runtime.batch.engines import check_engine, start_engine
 from mvoformer.runtime.batch.inputs import list_sequences
 from mvoformer.runtime.batch.layout import OutputFolder, job_key
@@ -46,6 +47,7 @@ class BatchResult:
 
 def run_batch(options: BatchOptions) -> BatchResult:
     started, t0 = datetime.now(timezone.utc), time.perf_counter()
+    check_view(options.run.track_view, options.run.backend)  # a bad value fails the batch, not every sequence
     sequences = list_sequences(list(options.inputs), options.run.dataset)
     model = Path(os.path.abspath(options.run.model)) if options.run.model is not None else None
     spec = load_model_dir(model)  # a broken model directory fails the batch, not every sequence

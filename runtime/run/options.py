@@ -36,6 +36,7 @@ class RunOptions:
     t_max_diff: float = 0.01  # s, ground-truth association
     resize: ResizePolicy = ResizePolicy.COVER
     backend: Backend = Backend.BA
+    track_view: float = 1.0  # the back end's tracks on the source's pixels, up to this times the network's input
     json: Path | None = None  # the run as JSON (`runtime.run.record`)
     quiet: bool = False  # no progress line and no summary (warnings and errors still)
     viz: bool = False  # open a Rerun viewer on the run

@@ -26,6 +26,7 @@ from itertools import chain
 from pathlib import Path
 
 from mvoformer.runtime import model_dir as model_dirs
+from mvoformer.runtime.backend import check_view, make_stage
 from mvoformer.runtime.camera import check_intrinsics
 from mvoformer.runtime.errors import InputError
 from mvoformer.runtime.evaluation import Comparison
@@ -94,10 +95,20 @@ class RunPlan:
             f"input {self.spec.input_size[1]}x{self.spec.input_size[0]})",
             f"intrinsics: {k} (pixels of the input frames); distortion: {dist}; resize: {o.resize.value}",
             f"scale: {o.scale.value}: {SCALE_NOTES[o.scale]}{gt_note}",
-            f"backend: {self.odometry.stage.describe()}",
+            f"backend: {self.odometry.stage.describe()}{self._view_note()}",
             f"poses: camera-to-world, first pose identity, {convention} convention ({CONVENTION_NOTES[convention]})",
             f"format: {FORMAT_NOTES[o.fmt]}",
         ]
+
+    def _view_note(self) -> str:
+        """Where --track-view asked for a finer view: the one this input gives, or why there is none."""
+        if self.options.track_view <= 1.0:
+            return ""
+        view = self.odometry.view
+        if view is None:
+            return " (the frames are no finer than the network's input: tracks on the network's input)"
+        h, w = view.crop.dst_size
+        return f" ({w}x{h} here)"
 
     @property
     def convention(self) -> str:
@@ -211,6 +222,7 @@ def plan(options: RunOptions) -> RunPlan:
     o = options
     check_threads(o.threads)
     check_tolerance(o.t_max_diff)
+    check_view(o.track_view, o.backend)
     src = open_input(o.input, o.dataset.value if o.dataset else None, o.intrinsics, o.distortion, o.gt, o.fps,
                      o.start, o.stride, o.max_frames, o.calib_row)
     if o.scale is ScaleMode.GT and src.ground_truth is None:
@@ -227,7 +239,8 @@ def plan(options: RunOptions) -> RunPlan:
     check_outputs(outputs, {"a file of the model directory": spec.files}, TO_STDOUT)
     steps = GroundTruthSteps(src.ground_truth, o.t_max_diff) if o.scale is ScaleMode.GT else None
     odometry = Odometry(spec, intrinsics=src.intrinsics, distortion=src.distortion, device=o.device,
-                        threads=o.threads, scale=o.scale, resize=o.resize, backend=o.backend)
+                        threads=o.threads, scale=o.scale, resize=o.resize,
+                        backend=make_stage(o.backend, view=o.track_view))
     for frame in head:
         odometry.check_frame(frame.image)
     return RunPlan(o, src, output, spec, head[0].image.shape[:2], chain(head, rest), odometry, steps)

@@ -62,3 +62,13 @@ def test_an_address_where_nothing_answers_is_one_line(mvo_batch, tmp_path, monke
         result = mvo_batch("clip.mp4", "--out", "out", "--address", address)
         assert result.exit_code == 2
         assert result.stderr == f"error: --address {address}: nothing answers at 127.0.0.1:1 (Connection refused)\n"
+
+
+def test_a_track_view_no_run_can_use_fails_the_batch_up_front(mvo_batch, tmp_path, monkeypatch):
+    """Checked once before any sequence starts (or any output folder is made), as mvo-run checks it."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "clip.mp4").write_bytes(b"")
+    result = mvo_batch("clip.mp4", "--out", "out", "--engine", "local", "--track-view", "2", "--backend", "none")
+    assert result.exit_code == 2
+    assert result.stderr == "error: --track-view sets where the back end tracks points: it needs --backend ba\n"
+    assert not (tmp_path / "out").exists()

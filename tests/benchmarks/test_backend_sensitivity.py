@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from mvoformer.runtime.backend import Backend
+from mvoformer.runtime.backend import Backend, make_stage
 from mvoformer.runtime.backend.stage import BackendConfig
 from mvoformer.runtime.model_dir import load_model_dir
 from mvoformer.runtime.odometry import Odometry
@@ -148,3 +148,28 @@ def test_the_summary_line_gives_the_interval():
     assert "log ATE ratio -0.100 (95 % -0.300 to +0.100 over clips; 1 clips lower, 1 higher)" in bs.line(summary)
     first = bs.summarise("", base, None, 1.0)
     assert first.interval is None and first.clips_better is None and "95 %" not in bs.line(first)
+
+
+def test_a_replay_on_the_finer_view_is_the_runtime_back_end_on_it():
+    """Records made for ``view=2`` carry the 480x640 source's own pixels; replayed at ``view=2`` they give
+    the stream's poses exactly, and a default spec beside it ignores the view (the records' network input is
+    the same)."""
+    seq = render_synthetic(0, 14, (480, 640))
+    spec = load_model_dir(None)
+    view = bs.recording_view([BackendConfig(), BackendConfig(view=2.0)])
+    records = bs.record_sequence(seq, spec, threads=2, view=view)
+    assert records[3].view.grey.shape == (480, 640)
+    vo = Odometry(spec, intrinsics=seq.intrinsics, threads=2, scale=ScaleMode.NETWORK,
+                  backend=make_stage(Backend.BA, view=2.0))
+    expected, _, _ = track_all(vo, seq)
+    assert np.array_equal(bs.replay(records, BackendConfig(view=2.0)).trajectory.poses, expected.poses)
+    plain, _, _ = track_all(Odometry(spec, intrinsics=seq.intrinsics, threads=2, scale=ScaleMode.NETWORK), seq)
+    assert np.array_equal(bs.replay(records, BackendConfig()).trajectory.poses, plain.poses)
+
+
+def test_one_finer_view_per_run():
+    assert bs.recording_view([BackendConfig(), BackendConfig(window=8)]) == 1.0
+    assert bs.recording_view([BackendConfig(view=2.0), BackendConfig(view=2.0, window=8)]) == 2.0
+    with pytest.raises(ValueError, match=r"view: one finer tracking view per run \(the records carry one\), "
+                                         r"got \[1.5, 2.0\]"):
+        bs.recording_view([BackendConfig(view=1.5), BackendConfig(view=2.0)])

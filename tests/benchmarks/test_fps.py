@@ -176,6 +176,20 @@ def test_the_back_end_cost_is_measured_on_both_sides():
         _fps_backend.markdown(result)  # the printed table states the verdict
 
 
+@pytest.mark.slow
+def test_the_back_end_cost_on_a_vga_clip_with_its_tracks_on_the_source_pixels(shared_data):
+    """--stream and --view: TUM fr1/rpy's 640x480 frames, the ba side tracking on all of them."""
+    from benchmarks import _fps_backend
+
+    rgb = shared_data / "rgbd_dataset_freiburg1_rpy_150" / "rgb"
+    result = _fps_backend.measure(rounds=1, passes=1, threads=2, source=rgb,
+                                  intrinsics=(517.3, 516.5, 318.6, 255.3), view=2.0)
+    assert result["runs"]["ba"][0]["view_size"] == [480, 640] and result["runs"]["none"][0]["view_size"] is None
+    assert "640x480 -> the default model's 240x320" in result["stream"]
+    assert "| --backend none | --backend ba --track-view 2 |" in _fps_backend.markdown(result)
+    assert result["median"]["ba"]["backend_ms_per_frame"] > 1.0
+
+
 def test_the_back_end_cost_verdict_needs_every_round():
     from benchmarks._fps_backend import TARGET_FPS, TARGET_MS, verdict
 

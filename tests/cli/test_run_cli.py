@@ -62,7 +62,7 @@ def test_help_lists_every_option(mvo_run):
     result = ok(mvo_run("--help"))
     for option in ("--intrinsics", "--model", "--dataset", "--distortion", "--stride", "--start", "--max-frames",
                    "--fps", "--output", "--format", "--motions", "--plot", "--device", "--threads", "--gt", "--scale",
-                   "--t-max-diff", "--resize"):
+                   "--t-max-diff", "--resize", "--backend", "--track-view"):
         assert option in result.stdout
 
 

@@ -3,6 +3,7 @@ DROID-SLAM and KITTI write them, and timestamps that say where they come from.""
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 
@@ -39,6 +40,10 @@ def ok(result):
     (["--distortion", "0.1,0,,0"], "--distortion has an empty item"),
     (["--distortion", "0,0,0,0,1e30"], "k3 = 1e+30 is beyond any lens"),
     (["--intrinsics", "1e30,1e30,80,60"], "fx=1e+30 pixels gives a 160x120 image"),
+    (["--track-view", "0.5"], "--track-view must be a factor from 1 to 4 (1: the network's input), got 0.5"),
+    (["--track-view", "nan"], "--track-view must be a factor from 1 to 4"),
+    (["--track-view", "2", "--backend", "none"], "--track-view sets where the back end tracks points: it needs "
+                                                  "--backend ba"),
 ])
 def test_absurd_values_are_refused_up_front(frames, fake_model, mvo_run, args, fragment):
     options = dict(zip(args[::2], args[1::2]))
@@ -130,3 +135,19 @@ def test_duplicate_ground_truth_timestamps_are_warned_of(frames, model, tmp_path
     result = ok(mvo_run(frames, "--intrinsics", K, "--model", model, "-o", tmp_path / "t.txt", "--gt", gt))
     assert "warning:       the ground truth has 1 duplicate timestamp: poses at one time cannot be told apart" \
         in result.stdout
+
+
+def test_track_view_tracks_on_the_finer_source_and_says_where(frames, model, tmp_path, mvo_run):
+    """--track-view 2: 320x256 frames for the tiny model's 160x128 input give the back end their own pixels,
+    and the header says so; frames no finer than the input give nothing finer, and the header says that."""
+    rng = np.random.default_rng(0)
+    base = cv2.resize(rng.integers(0, 255, (60, 80, 3), dtype=np.uint8), (400, 300), interpolation=cv2.INTER_CUBIC)
+    fine = tmp_path / "fine"
+    fine.mkdir()
+    for i in range(6):
+        cv2.imwrite(str(fine / f"{i:06d}.png"), np.ascontiguousarray(base[20 + i:276 + i, 30 + 3 * i:350 + 3 * i]))
+    for folder, k, name, note in ((fine, "200,200,160,128", "a.txt", "(320x256 here)"),
+                                  (frames, K, "b.txt", "(the frames are no finer than the network's input")):
+        ok(mvo_run(folder, "--intrinsics", k, "--model", model, "--track-view", "2", "-o", tmp_path / name))
+        backend = next(line for line in (tmp_path / name).read_text().splitlines() if line.startswith("# backend:"))
+        assert "tracks on the source's pixels, up to 2x the network's input " + note in backend, backend

@@ -18,6 +18,7 @@ from mvoformer.models.synthetic.camera import MotionKind
 from mvoformer.models.synthetic.render import render
 from mvoformer.models.synthetic.sequence import SequenceSpec, plan_sequence
 from mvoformer.runtime import geometry as G
+from mvoformer.runtime.camera import Intrinsics
 from mvoformer.runtime.backend.keyframes import Keyframe, interpolate
 from mvoformer.runtime.backend.stage import BackendConfig, BundleAdjustment
 from mvoformer.runtime.backend.tracks import TrackConfig, Tracks
@@ -25,6 +26,7 @@ from mvoformer.runtime.backend.window import WindowConfig
 from mvoformer.runtime.frames import FrameSource
 from mvoformer.runtime.odometry import Odometry
 from mvoformer.runtime.pose_chain import PoseChain
+from mvoformer.runtime.stage import view_size
 
 ROOT = Path(__file__).resolve().parents[3]
 SAMPLE = ROOT / "benchmarks" / "sample"
@@ -307,3 +309,54 @@ def test_without_landmark_priors_nothing_is_kept():
     stage, old = _departing_stage(0.0)
     stage._keep_departing(old)
     assert stage.point_priors == {}
+
+
+def test_the_tracking_view_is_the_network_crop_at_the_sources_own_pixels():
+    """`view_size`: the network's crop at up to ``scale`` times its size, never finer than the source."""
+    assert view_size((240, 320), 2.0, 240 / 376) == (376, 501)  # KITTI: its own 1.57x
+    assert view_size((240, 320), 2.0, 0.5) == (480, 640)  # TUM, TartanAir: the frame itself
+    assert view_size((240, 320), 2.0, 240 / 1080) == (480, 640)  # capped at 2x
+    assert view_size((240, 320), 1.5, 0.5) == (360, 480)
+    assert view_size((240, 320), 2.0, 1.0) is None  # nothing finer to see
+    assert view_size((240, 320), 1.0, 240 / 1080) is None  # not asked for
+
+
+def test_a_stage_that_asks_for_a_finer_view_gets_the_source_pixels_and_their_camera():
+    """A 480x640 source and the network's 240x320 input: a stage of ``view=2`` tracks on the source's own
+    grey pixels, with the source's camera (crop scale 1), and the records' network input is unchanged."""
+    seen = []
+
+    class Probe(BundleAdjustment):
+        def push(self, record):
+            out = super().push(record)
+            seen.append((record, self.k.copy(), self.tracks.height))
+            return out
+
+    k = (500.0, 500.0, 319.5, 239.5)
+    frame = cv2.GaussianBlur(np.random.default_rng(0).integers(0, 255, (480, 640, 3), dtype=np.uint8), (0, 0), 2)
+    vo = Odometry(intrinsics=k, backend=Probe(BackendConfig(view=2.0)))
+    plain = Odometry(intrinsics=k, backend="none")
+    for i, f in enumerate((frame, np.roll(frame, 2, axis=1))):
+        vo.track(f, i / 10)
+        plain.track(f, i / 10)
+    record, got, height = seen[-1]
+    grey = cv2.cvtColor(np.roll(frame, 2, axis=1), cv2.COLOR_BGR2GRAY)
+    assert record.view.grey.shape == (480, 640) and height == 480
+    assert np.abs(record.view.grey.astype(int) - grey).max() <= 1  # the source itself (rounding apart)
+    assert record.view.intrinsics == Intrinsics(*k)
+    np.testing.assert_array_equal(got, Intrinsics(*k).matrix())
+    assert np.array_equal(record.image, plain.preprocess(np.roll(frame, 2, axis=1)))
+    assert "tracks on the source's pixels, up to 2x" in vo.stage.describe()
+
+
+def test_tracks_on_the_finer_view_keep_one_consistent_scale():
+    """A hand-held sequence rendered at 480x640: with the tracks on those pixels (``view=2``) the back end
+    keeps one scale as on the network's 240x320 input."""
+    plan = plan_sequence(SequenceSpec(MotionKind.HANDHELD, 30, 480, 640, 9001, fps=10.0))
+    spreads = {}
+    for view in (1.0, 2.0):
+        est, raw = track(plan, plan.poses, BundleAdjustment(BackendConfig(view=view)))
+        spreads[view] = scale_spread(est, plan.poses)
+        assert np.median(rotation_errors(est, plan.poses)) < 0.2, view  # measured 0.014 deg (0.018 at 1x)
+    assert spreads[2.0] < 0.05, spreads  # measured 0.0069 (0.0049 at 1x)
+    assert scale_spread(raw, plan.poses) > 3 * spreads[2.0]  # the network's lengths: 0.15

@@ -64,7 +64,7 @@ class BackendConfig:
     # source's own pixels (`stage.view_size`; the pipeline's flow, read at the finer pixels, is LK's first
     # guess); 1: the network's input itself. At 2 (record backend_sensitivity_view_2026-12-25.json, 13 clips
     # x 10 starts): mean log ATE -0.035, TartanAir 0.475 -> 0.288 m, KITTI 05 1.310 -> 0.871, KITTI 01
-    # 0.126 -> 0.209 (blow-ups), TUM +7 %; the stage 14-49 % dearer: opt-in (mvo-run --track-view)
+    # 0.126 -> 0.209 (blow-ups), TUM +7 %; the stage 16.1 -> 19.6 ms per frame on TartanAir: opt-in
     view: float = 1.0
     tracks: TrackConfig = field(default_factory=TrackConfig)
     adjustment: WindowConfig = field(default_factory=WindowConfig)

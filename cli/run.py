@@ -79,8 +79,9 @@ def run(
                                     "consistent scale, poses final a few keyframes later); none: the network's "
                                     "motions chained as they are (the official path)."),
     track_view: float = typer.Option(1.0, "--track-view", help="With --backend ba: track points on the "
-                                     "source's own pixels, up to this many times the network's input (2: "
-                                     "480x640 from a VGA or larger source; 1: on the network's 240x320). "
+                                     "source's own pixels, up to this many times the network's input (2 "
+                                     "with the default model: 480x640 from a VGA or larger source; 1: on "
+                                     "the network's input). "
                                      "Sharper tracks, more back-end time per frame (README: 'Tracks at the "
                                      "source's resolution')."),
     json_out: Optional[Path] = typer.Option(None, "--json", help="The run as JSON: input, model, options, frames, "

@@ -112,7 +112,7 @@ def verdict(added: list[float], fps: list[float]) -> str:
 
 
 def view_note(result: dict) -> str:
-    return f" --track-view {result['view']:g}" if result.get("view", 1.0) > 1.0 else ""
+    return f" --track-view {result['view']:g}" if result["view"] > 1.0 else ""
 
 
 def markdown(result: dict) -> str:

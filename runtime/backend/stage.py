@@ -30,7 +30,7 @@ from mvoformer.runtime.backend.tracks import REFERENCE_WIDTH, TrackConfig, Track
 from mvoformer.runtime.backend.window import WindowConfig, adjust, held_keyframes
 from mvoformer.runtime.dis_flow import grey_u8
 from mvoformer.runtime.motion.two_view import rotation_only
-from mvoformer.runtime.stage import Final, FrameRecord
+from mvoformer.runtime.stage import Final, FrameRecord, TrackingView
 
 
 @dataclass(frozen=True)
@@ -64,7 +64,8 @@ class BackendConfig:
     # source's own pixels (`stage.view_size`; the pipeline's flow, read at the finer pixels, is LK's first
     # guess); 1: the network's input itself. At 2 (record backend_sensitivity_view_2026-12-25.json, 13 clips
     # x 10 starts): mean log ATE -0.035, TartanAir 0.475 -> 0.288 m, KITTI 05 1.310 -> 0.871, KITTI 01
-    # 0.126 -> 0.209 (blow-ups), TUM +7 %; the stage 16.1 -> 19.6 ms per frame on TartanAir: opt-in
+    # 0.126 -> 0.209 (blow-ups), TUM +7 %; the stage 16.1 -> 19.6 ms per frame on TartanAir (AMD EPYC, 2
+    # cores, AVX-512 with VNNI, no AMX): opt-in
     view: float = 1.0
     tracks: TrackConfig = field(default_factory=TrackConfig)
     adjustment: WindowConfig = field(default_factory=WindowConfig)
@@ -186,19 +187,19 @@ class BundleAdjustment:
                 f"final by the latency limit{latency}")
 
     # ------------------------------------------------------------------ tracking
+    def _view(self, record: FrameRecord) -> TrackingView | None:
+        """The record's finer view where this stage asks for one (a replay at ``view`` 1 of records made for
+        a finer one ignores theirs), else None: the tracks run on the network's input."""
+        return record.view if self.config.view > 1.0 else None
+
     def _grey(self, record: FrameRecord) -> np.ndarray:
-        """The image the tracks run on: the record's finer view where this stage asks for one, else the
-        network's input."""
-        if self.config.view > 1.0 and record.view is not None:
-            return record.view.grey
-        return grey_u8(record.image)
+        view = self._view(record)
+        return grey_u8(record.image) if view is None else view.grey
 
     def _start(self, record: FrameRecord, grey: np.ndarray) -> None:
         self.reset()
-        if self.config.view > 1.0 and record.view is not None:
-            self.k = record.view.intrinsics.matrix()
-        else:  # the tracks' pixels are OpenCV's
-            self.k = (record.pixel_intrinsics or record.intrinsics).matrix()
+        view = self._view(record)  # the tracks' pixels are OpenCV's: the view's, or the resized frames'
+        self.k = ((record.pixel_intrinsics or record.intrinsics) if view is None else view.intrinsics).matrix()
         self.px = grey.shape[1] / REFERENCE_WIDTH
         self.tracks = Tracks(grey.shape, self.config.tracks)
         self.tracks.spawn(grey)
